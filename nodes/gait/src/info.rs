@@ -1,0 +1,95 @@
+//! `gait info`: a recording's topics, schemas, counts, time span and metadata, checked by
+//! decoding every message with the schema embedded in the file (as Foxglove would).
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+
+use anyhow::Context;
+use gait_recorder::Recording;
+use prost_reflect::{DescriptorPool, DynamicMessage};
+
+#[derive(clap::Args)]
+pub struct InfoArgs {
+    /// Recording (.mcap)
+    pub file: PathBuf,
+    /// Print as JSON
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Default, serde::Serialize)]
+struct TopicInfo {
+    schema: String,
+    messages: u64,
+    undecodable: u64,
+    first_log_time_ns: u64,
+    last_log_time_ns: u64,
+}
+
+pub fn run(args: &InfoArgs) -> anyhow::Result<()> {
+    let recording = Recording::open(&args.file)?;
+    let summary = recording.summary()?;
+    let mut pools: BTreeMap<String, DescriptorPool> = BTreeMap::new();
+    for schema in summary.schemas.values() {
+        let pool = DescriptorPool::decode(schema.data.as_ref())
+            .with_context(|| format!("schema {} embedded in the file is invalid", schema.name))?;
+        pools.insert(schema.name.clone(), pool);
+    }
+    let mut topics: BTreeMap<String, TopicInfo> = BTreeMap::new();
+    for message in recording.messages()? {
+        let m = message?;
+        let info = topics.entry(m.topic.clone()).or_default();
+        if info.messages == 0 {
+            info.schema.clone_from(&m.schema_name);
+            info.first_log_time_ns = m.log_time;
+        }
+        info.messages += 1;
+        info.last_log_time_ns = m.log_time;
+        let decodes = pools
+            .get(&m.schema_name)
+            .and_then(|p| p.get_message_by_name(&m.schema_name))
+            .is_some_and(|d| DynamicMessage::decode(d, m.data.as_slice()).is_ok());
+        if !decodes {
+            info.undecodable += 1;
+        }
+    }
+    let metadata = recording.metadata()?;
+    if args.json {
+        let out = serde_json::json!({ "file": args.file, "topics": topics, "metadata": metadata });
+        println!("{}", serde_json::to_string_pretty(&out)?);
+        return Ok(());
+    }
+    let total: u64 = topics.values().map(|t| t.messages).sum();
+    println!("{}: {total} messages", args.file.display());
+    for (topic, t) in &topics {
+        let span = (t.last_log_time_ns.saturating_sub(t.first_log_time_ns)) as f64 * 1e-9;
+        println!(
+            "  {topic:<40} {:<26} {:>9} msgs  {span:>9.2} s{}",
+            t.schema,
+            t.messages,
+            if t.undecodable > 0 {
+                format!("  {} UNDECODABLE", t.undecodable)
+            } else {
+                String::new()
+            }
+        );
+    }
+    for (name, values) in &metadata {
+        println!("  metadata `{name}`:");
+        for (k, v) in values {
+            let v = if v.len() > 60 {
+                format!(
+                    "{}… ({} bytes)",
+                    &v[..v.char_indices().nth(60).map_or(v.len(), |c| c.0)],
+                    v.len()
+                )
+            } else {
+                v.clone()
+            };
+            println!("    {k} = {v}");
+        }
+    }
+    if topics.values().any(|t| t.undecodable > 0) {
+        anyhow::bail!("some messages do not decode with the schema embedded in the file");
+    }
+    Ok(())
+}

@@ -1,0 +1,108 @@
+//! `gait`: the user's entry point to the gait lab.
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+mod info;
+
+#[derive(Parser)]
+#[command(
+    name = "gait",
+    version,
+    about = "Lumbar-IMU gait analysis on a Zenoh dataflow",
+    long_about = "Lumbar-IMU gait analysis on a Zenoh dataflow.\n\nNodes exchange gait.v1 protobuf messages over Zenoh (keys gait/<device>/<stream>) and everything is recorded to MCAP, which Foxglove opens directly."
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Start a graph of nodes from a launch file (embedded router, supervision, ordered stop)
+    Launch(gait_launcher::LaunchArgs),
+    /// Record the bus (gait/** by default) to an MCAP file
+    Record(gait_recorder::node::RecordArgs),
+    /// Publish a recording back onto the bus with its original timing
+    Replay(gait_replay::ReplayArgs),
+    /// Convert an IMU CSV to a recording, or publish it live
+    Import(gait_import::ImportArgs),
+    /// Rewrite a killed recorder's .mcap.part (or a damaged file) into a complete recording
+    Recover {
+        /// The unfinished file (e.g. recordings/20260101-100000_lb01.mcap.part)
+        input: PathBuf,
+        /// Output [default: the input without .part, or INPUT.recovered.mcap]
+        #[arg(short, long)]
+        output: Option<PathBuf>,
+        /// Replace the output if it exists
+        #[arg(long)]
+        overwrite: bool,
+    },
+    /// Show what a recording holds: topics, schemas, message counts, time span, metadata
+    Info(info::InfoArgs),
+}
+
+async fn run(cli: Cli) -> anyhow::Result<()> {
+    match cli.command {
+        Command::Launch(args) => gait_launcher::run(args).await,
+        Command::Record(args) => {
+            let outcome = gait_recorder::node::run(args).await?;
+            gait_recorder::node::print_outcome(&outcome);
+            Ok(())
+        }
+        Command::Replay(args) => {
+            let outcome = gait_replay::run(args).await?;
+            eprintln!("replayed {} messages", outcome.messages);
+            Ok(())
+        }
+        Command::Import(args) => {
+            let summary = gait_import::run(args).await?;
+            eprintln!("imported {summary}");
+            Ok(())
+        }
+        Command::Recover {
+            input,
+            output,
+            overwrite,
+        } => {
+            let output = output.unwrap_or_else(|| default_recovered(&input));
+            let r = gait_recorder::recover(&input, &output, overwrite)?;
+            eprintln!(
+                "recovered {} messages and {} metadata records into {}{}",
+                r.messages,
+                r.metadata_records,
+                output.display(),
+                r.stopped_at
+                    .map(|s| format!(" (the rest was unreadable: {s})"))
+                    .unwrap_or_default()
+            );
+            Ok(())
+        }
+        Command::Info(args) => info::run(&args),
+    }
+}
+
+fn default_recovered(input: &std::path::Path) -> PathBuf {
+    let text = input.to_string_lossy();
+    match text.strip_suffix(".part") {
+        Some(base) if !std::path::Path::new(base).exists() => PathBuf::from(base),
+        _ => {
+            let stem = text.trim_end_matches(".part").trim_end_matches(".mcap");
+            PathBuf::from(format!("{stem}.recovered.mcap"))
+        }
+    }
+}
+
+fn main() -> ExitCode {
+    gait_runtime::init_logging();
+    let cli = Cli::parse();
+    let runtime = match tokio::runtime::Runtime::new() {
+        Ok(rt) => rt,
+        Err(e) => {
+            eprintln!("error: cannot start the async runtime: {e}");
+            return ExitCode::FAILURE;
+        }
+    };
+    gait_runtime::exit_code(runtime.block_on(run(cli)))
+}

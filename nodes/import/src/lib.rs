@@ -1,0 +1,335 @@
+//! Import of IMU CSV files (the format of `shared/data/README.md`) into the graph: to an MCAP
+//! recording (`gait import FILE -o OUT.mcap`) or live onto the bus (`--publish`).
+//!
+//! The imported samples are already in SI units, so they become `gait.v1.ImuCalibrated` on
+//! `gait/<device>/imu/calibrated`, in body axes when `--axes` says how the sensor was mounted
+//! (header.frame_id = "pelvis"), else in sensor axes (frame_id = "imu").
+
+pub mod axes;
+pub mod csv;
+
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::BufReader;
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, bail};
+use gait_recorder::{RecordingWriter, WriterOptions};
+use gait_runtime::{BusArgs, Node, Pacer, keys};
+use gait_schemas::Stamped;
+use gait_schemas::foxglove::Vector3;
+use gait_schemas::time::timestamp_from_ns;
+use gait_schemas::v1::{Header, ImuCalibrated, ImuFlag};
+use prost::{Message, Name};
+
+pub use axes::AxisMap;
+pub use csv::{CsvError, CsvReader, CsvSample};
+
+/// Turns CSV samples into bus messages (sans-IO: the same code writes files and publishes live).
+#[derive(Debug, Clone)]
+pub struct SampleConverter {
+    pub device: String,
+    pub axes: Option<AxisMap>,
+    /// Sampling rate that overrides the file's t_s column.
+    pub fs_hz: Option<f64>,
+    /// Unix-epoch ns of t_s = 0.
+    pub start_ns: u64,
+    next_index: u64,
+}
+
+fn vector(v: [f64; 3]) -> Vector3 {
+    Vector3 {
+        x: v[0],
+        y: v[1],
+        z: v[2],
+    }
+}
+
+impl SampleConverter {
+    pub fn new(device: &str, axes: Option<AxisMap>, fs_hz: Option<f64>, start_ns: u64) -> Self {
+        SampleConverter {
+            device: device.to_owned(),
+            axes,
+            fs_hz,
+            start_ns,
+            next_index: 0,
+        }
+    }
+
+    pub fn convert(&mut self, sample: &CsvSample) -> ImuCalibrated {
+        let index = self.next_index;
+        self.next_index += 1;
+        let t_s = match self.fs_hz {
+            Some(fs) => index as f64 / fs,
+            None => sample.t_s,
+        };
+        let map = |v: [f64; 3]| match &self.axes {
+            Some(axes) => axes.apply(v),
+            None => v,
+        };
+        let stamp_ns = self
+            .start_ns
+            .saturating_add_signed((t_s * 1e9).round() as i64);
+        ImuCalibrated {
+            header: Some(Header {
+                stamp: Some(timestamp_from_ns(stamp_ns)),
+                seq: index,
+                device_id: self.device.clone(),
+                frame_id: if self.axes.is_some() { "pelvis" } else { "imu" }.to_owned(),
+            }),
+            acc_mps2: Some(vector(map(sample.acc_mps2))),
+            gyr_radps: Some(vector(map(sample.gyr_radps))),
+            has_mag: sample.mag_ut.is_some(),
+            mag_ut: sample.mag_ut.map(|m| vector(map(m))),
+            source_seq: index,
+            flags: ImuFlag::Imported as u32,
+            ..Default::default()
+        }
+    }
+}
+
+/// Options of `gait import`.
+#[derive(clap::Args, Debug, Clone)]
+pub struct ImportArgs {
+    /// IMU CSV file (t_s, acc_*_mps2, gyr_*_rads[, mag_*_ut])
+    pub input: PathBuf,
+    /// Output recording (.mcap); written as OUT.part and renamed when complete
+    #[arg(short, long, required_unless_present = "publish")]
+    pub output: Option<PathBuf>,
+    /// Sampling rate in Hz: sample n is stamped n/fs (default: the file's t_s column)
+    #[arg(long)]
+    pub fs: Option<f64>,
+    /// Where each sensor axis points in the body (x forward, y left, z up), e.g. x=up,y=right,z=forward
+    #[arg(long)]
+    pub axes: Option<AxisMap>,
+    /// Opaque device id (keys gait/<device>/...)
+    #[arg(long, env = "GAIT_DEVICE", default_value = "lb01")]
+    pub device: String,
+    /// UTC time of t_s = 0 (RFC 3339, e.g. 2024-03-01T10:00:00Z) [default: now]
+    #[arg(long)]
+    pub start_time: Option<String>,
+    /// Publish on the bus instead of (or as well as) writing a file
+    #[arg(long)]
+    pub publish: bool,
+    /// With --publish: speed factor (1 = real time, 0 = as fast as possible)
+    #[arg(long, default_value_t = 1.0)]
+    pub rate: f64,
+    /// Replace the output file if it exists
+    #[arg(long)]
+    pub overwrite: bool,
+    #[command(flatten)]
+    pub bus: BusArgs,
+}
+
+/// What an import produced.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ImportSummary {
+    pub samples: u64,
+    pub skipped_non_finite: u64,
+    pub duration_s: f64,
+    pub sampling_rate_hz: f64,
+    pub output: Option<PathBuf>,
+}
+
+impl std::fmt::Display for ImportSummary {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "{} samples, {:.2} s at {:.2} Hz",
+            self.samples, self.duration_s, self.sampling_rate_hz
+        )?;
+        if self.skipped_non_finite > 0 {
+            write!(
+                f,
+                "; {} rows skipped (NaN or infinite values)",
+                self.skipped_non_finite
+            )?;
+        }
+        if let Some(path) = &self.output {
+            write!(f, " -> {}", path.display())?;
+        }
+        Ok(())
+    }
+}
+
+fn parse_start(start: Option<&str>) -> anyhow::Result<u64> {
+    let time = match start {
+        Some(s) => chrono::DateTime::parse_from_rfc3339(s)
+            .with_context(|| {
+                format!("--start-time `{s}` is not RFC 3339 (e.g. 2024-03-01T10:00:00Z)")
+            })?
+            .with_timezone(&chrono::Utc),
+        None => chrono::Utc::now(),
+    };
+    let ns = time
+        .timestamp_nanos_opt()
+        .filter(|&ns| ns > 0)
+        .context("--start-time must be after 1970")?;
+    Ok(ns as u64)
+}
+
+fn open_csv(path: &Path) -> anyhow::Result<CsvReader<BufReader<File>>> {
+    let file = File::open(path).with_context(|| format!("cannot open {}", path.display()))?;
+    CsvReader::new(BufReader::new(file)).with_context(|| format!("{}", path.display()))
+}
+
+/// Runs `gait import`.
+pub async fn run(args: ImportArgs) -> anyhow::Result<ImportSummary> {
+    if let Some(fs) = args.fs
+        && !(fs.is_finite() && fs > 0.0)
+    {
+        bail!("--fs must be a positive sampling rate in Hz, got {fs}");
+    }
+    keys::check_device_id(&args.device)?;
+    let start_ns = parse_start(args.start_time.as_deref())?;
+    let mut summary = None;
+    if let Some(output) = &args.output {
+        summary = Some(import_to_mcap(&args, output, start_ns)?);
+    }
+    if args.publish {
+        summary = Some(publish(&args, start_ns).await?);
+        if let (Some(s), Some(output)) = (summary.as_mut(), &args.output) {
+            s.output = Some(output.clone());
+        }
+    }
+    summary.context("nothing to do: give -o OUT.mcap and/or --publish")
+}
+
+struct Stats {
+    samples: u64,
+    first_t: Option<f64>,
+    last_t: f64,
+}
+
+impl Stats {
+    fn new() -> Self {
+        Stats {
+            samples: 0,
+            first_t: None,
+            last_t: 0.0,
+        }
+    }
+    fn add(&mut self, m: &ImuCalibrated, start_ns: u64) {
+        let t = m
+            .stamp_ns()
+            .map_or(0.0, |ns| ns.saturating_sub(start_ns) as f64 * 1e-9);
+        self.first_t.get_or_insert(t);
+        self.last_t = t;
+        self.samples += 1;
+    }
+    fn summary(&self, skipped: u64, output: Option<PathBuf>) -> ImportSummary {
+        let duration_s = self.last_t - self.first_t.unwrap_or(0.0);
+        ImportSummary {
+            samples: self.samples,
+            skipped_non_finite: skipped,
+            duration_s,
+            sampling_rate_hz: if self.samples > 1 && duration_s > 0.0 {
+                (self.samples - 1) as f64 / duration_s
+            } else {
+                0.0
+            },
+            output,
+        }
+    }
+}
+
+/// Writes the CSV as a recording. On any error the partial output is removed.
+pub fn import_to_mcap(
+    args: &ImportArgs,
+    output: &Path,
+    start_ns: u64,
+) -> anyhow::Result<ImportSummary> {
+    let mut reader = open_csv(&args.input)?;
+    let options = WriterOptions {
+        overwrite: args.overwrite,
+        ..Default::default()
+    };
+    let mut writer = RecordingWriter::create(output, &options)?;
+    let mut converter = SampleConverter::new(&args.device, args.axes, args.fs, start_ns);
+    let topic = keys::stream(&args.device, keys::IMU_CALIBRATED);
+    let schema = ImuCalibrated::full_name();
+    let mut stats = Stats::new();
+    let result: anyhow::Result<()> = (|| {
+        for sample in reader.by_ref() {
+            let sample = sample.with_context(|| args.input.display().to_string())?;
+            let message = converter.convert(&sample);
+            stats.add(&message, start_ns);
+            let stamp = message.stamp_ns().unwrap_or(start_ns).max(1);
+            let seq = message.header.as_ref().map_or(0, |h| h.seq) as u32;
+            writer.write(&topic, &schema, seq, stamp, stamp, &message.encode_to_vec())?;
+        }
+        if stats.samples == 0 {
+            return Err(CsvError::Empty).with_context(|| args.input.display().to_string());
+        }
+        Ok(())
+    })();
+    if let Err(e) = result {
+        writer.abandon();
+        return Err(e);
+    }
+    let summary = stats.summary(reader.skipped_non_finite, Some(output.to_owned()));
+    let mut session = BTreeMap::new();
+    session.insert("session_id".to_owned(), uuid::Uuid::new_v4().to_string());
+    session.insert("device_id".to_owned(), args.device.clone());
+    session.insert(
+        "start_time".to_owned(),
+        chrono::DateTime::from_timestamp_nanos(start_ns as i64).to_rfc3339(),
+    );
+    session.insert("source".to_owned(), "imu-csv import".to_owned());
+    session.insert("samples".to_owned(), summary.samples.to_string());
+    session.insert(
+        "skipped_non_finite_rows".to_owned(),
+        summary.skipped_non_finite.to_string(),
+    );
+    session.insert(
+        "sampling_rate_hz".to_owned(),
+        format!("{:.3}", summary.sampling_rate_hz),
+    );
+    session.insert(
+        "axes".to_owned(),
+        args.axes
+            .map_or("sensor axes (no --axes)".to_owned(), |a| a.to_string()),
+    );
+    let mut software = BTreeMap::new();
+    software.insert("name".to_owned(), "gait-lab".to_owned());
+    software.insert("version".to_owned(), gait_runtime::VERSION.to_owned());
+    let finish = writer
+        .write_metadata("session", session)
+        .and_then(|_| writer.write_metadata("software", software));
+    if let Err(e) = finish {
+        writer.abandon();
+        return Err(e.into());
+    }
+    writer.finish()?;
+    Ok(summary)
+}
+
+/// Publishes the CSV on `gait/<device>/imu/calibrated` at `--rate` times real time.
+async fn publish(args: &ImportArgs, start_ns: u64) -> anyhow::Result<ImportSummary> {
+    let mut reader = open_csv(&args.input)?;
+    let node = Node::open("import", &args.device, &args.bus).await?;
+    let mut publisher = node
+        .publisher::<ImuCalibrated>(keys::IMU_CALIBRATED)
+        .await?;
+    let _status = node.start_status().await?;
+    let mut converter = SampleConverter::new(&args.device, args.axes, args.fs, start_ns);
+    let mut pacer = Pacer::new(args.rate);
+    let mut stats = Stats::new();
+    let shutdown = gait_runtime::shutdown_signal();
+    tokio::pin!(shutdown);
+    for sample in reader.by_ref() {
+        let sample = sample.with_context(|| args.input.display().to_string())?;
+        let mut message = converter.convert(&sample);
+        let stamp = message.stamp_ns().unwrap_or(start_ns);
+        tokio::select! {
+            _ = &mut shutdown => break,
+            _ = pacer.wait(stamp) => {}
+        }
+        stats.add(&message, start_ns);
+        publisher.put(&mut message).await?;
+    }
+    // Let the last messages leave the transmit queue before the session closes.
+    tokio::time::sleep(std::time::Duration::from_millis(500)).await;
+    let _ = node.close().await;
+    Ok(stats.summary(reader.skipped_non_finite, None))
+}

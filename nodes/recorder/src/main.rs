@@ -1,0 +1,27 @@
+//! `gait-recorder`: the recorder node as its own executable (same as `gait record`).
+use clap::Parser;
+
+#[derive(Parser)]
+#[command(
+    name = "gait-recorder",
+    version,
+    about = "Records gait/** from the bus to MCAP"
+)]
+struct Cli {
+    #[command(flatten)]
+    args: gait_recorder::node::RecordArgs,
+}
+
+#[tokio::main]
+async fn main() -> std::process::ExitCode {
+    gait_runtime::init_logging();
+    let cli = Cli::parse();
+    gait_runtime::exit_code(
+        async {
+            let outcome = gait_recorder::node::run(cli.args).await?;
+            gait_recorder::node::print_outcome(&outcome);
+            Ok(())
+        }
+        .await,
+    )
+}

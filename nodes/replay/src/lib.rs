@@ -1,0 +1,349 @@
+//! Replay: publishes a recording back onto the bus with its original timing scaled by `--rate`.
+//!
+//! By default only the source streams are replayed (`*/imu/raw`, or `*/imu/calibrated` for an
+//! imported recording that has no raw stream), so the running graph recomputes everything
+//! else. Messages keep their bytes (header stamps and sequence numbers included); only the
+//! Zenoh key may be remapped. Every message is sent with `Block` congestion control, so
+//! `--rate 0` is as fast as the slowest subscriber allows, with no loss.
+use std::collections::HashMap;
+use std::path::PathBuf;
+use std::time::Duration;
+
+use anyhow::{Context, bail};
+use gait_recorder::{RecordedMessage, Recording};
+use gait_runtime::{BusArgs, Node, Pacer, RawPublisher};
+use gait_schemas::v1::StatusLevel;
+use zenoh::key_expr::KeyExpr;
+
+/// Options of `gait replay` / `gait-replay`.
+#[derive(clap::Args, Debug, Clone)]
+pub struct ReplayArgs {
+    /// Recording to replay
+    pub file: PathBuf,
+    /// Speed factor: 1 = original timing, 2 = twice as fast, 0 = as fast as possible
+    #[arg(long, default_value_t = 1.0)]
+    pub rate: f64,
+    /// Start again from the beginning when the end is reached (until Ctrl-C)
+    #[arg(long = "loop")]
+    pub repeat: bool,
+    /// Skip this many seconds from the first message
+    #[arg(long, default_value_t = 0.0)]
+    pub start: f64,
+    /// Replay only this many seconds
+    #[arg(long)]
+    pub duration: Option<f64>,
+    /// Topics to replay (Zenoh key expressions, e.g. 'gait/*/imu/**') [default: the source IMU streams]
+    #[arg(long, value_delimiter = ',')]
+    pub topics: Vec<String>,
+    /// Replay every topic of the recording
+    #[arg(long, conflicts_with = "topics")]
+    pub all: bool,
+    /// Rewrite key prefixes, FROM=TO (e.g. gait/lb01=gait/lb02)
+    #[arg(long, value_parser = parse_remap)]
+    pub remap: Vec<(String, String)>,
+    /// Put this prefix in front of every key (e.g. replay)
+    #[arg(long)]
+    pub prefix: Option<String>,
+    /// Seconds to wait for a subscriber before publishing (0 = do not wait)
+    #[arg(long, default_value_t = 10.0)]
+    pub wait_for_subscribers: f64,
+    /// Device id of this node's status topic
+    #[arg(long, env = "GAIT_DEVICE", default_value = "lb01")]
+    pub device: String,
+    /// Node name (status topic gait/<device>/status/<name>)
+    #[arg(long, env = "GAIT_NODE_NAME", default_value = "replay")]
+    pub name: String,
+    #[command(flatten)]
+    pub bus: BusArgs,
+}
+
+fn parse_remap(s: &str) -> Result<(String, String), String> {
+    s.split_once('=')
+        .map(|(a, b)| (a.to_owned(), b.to_owned()))
+        .ok_or_else(|| format!("`{s}` is not FROM=TO"))
+}
+
+/// Which messages of a recording are replayed, and under which keys (sans-IO, tested alone).
+#[derive(Debug, Clone)]
+pub struct Selection {
+    patterns: Vec<KeyExpr<'static>>,
+    start_ns: u64,
+    duration_ns: Option<u64>,
+    remap: Vec<(String, String)>,
+    prefix: Option<String>,
+}
+
+const SOURCE_STREAMS: [&str; 2] = ["gait/*/imu/raw", "gait/*/imu/calibrated"];
+
+impl Selection {
+    /// `topics` empty = the source streams present in `available` (raw if any, else calibrated).
+    pub fn new(args: &ReplayArgs, available: &[String]) -> anyhow::Result<Selection> {
+        let patterns: Vec<String> = if args.all {
+            vec!["**".to_owned()]
+        } else if !args.topics.is_empty() {
+            args.topics.clone()
+        } else {
+            let source = SOURCE_STREAMS
+                .iter()
+                .find(|p| available.iter().any(|t| matches(p, t)))
+                .with_context(|| {
+                    format!(
+                        "the recording has no source IMU stream (*/imu/raw or */imu/calibrated); its topics are: {}. Choose with --topics or --all",
+                        available.join(", ")
+                    )
+                })?;
+            vec![(*source).to_owned()]
+        };
+        let patterns = patterns
+            .iter()
+            .map(|p| {
+                KeyExpr::new(p.clone())
+                    .map_err(|e| anyhow::anyhow!("--topics `{p}` is not a key expression: {e}"))
+            })
+            .collect::<anyhow::Result<_>>()?;
+        for (name, value) in [
+            ("--start", args.start),
+            ("--duration", args.duration.unwrap_or(0.0)),
+        ] {
+            if !(value.is_finite() && value >= 0.0) {
+                bail!("{name} must be a non-negative number of seconds, got {value}");
+            }
+        }
+        if !(args.rate.is_finite() && args.rate >= 0.0) {
+            bail!(
+                "--rate must be >= 0 (0 = as fast as possible), got {}",
+                args.rate
+            );
+        }
+        Ok(Selection {
+            patterns,
+            start_ns: (args.start * 1e9) as u64,
+            duration_ns: args.duration.map(|d| (d * 1e9) as u64),
+            remap: args.remap.clone(),
+            prefix: args.prefix.clone(),
+        })
+    }
+
+    pub fn wants(&self, topic: &str) -> bool {
+        KeyExpr::new(topic).is_ok_and(|k| self.patterns.iter().any(|p| p.includes(&k)))
+    }
+
+    /// Messages to replay, in log-time order (file order breaks ties), within --start/--duration
+    /// counted from the first message of the recording.
+    pub fn pick(&self, mut messages: Vec<RecordedMessage>) -> Vec<RecordedMessage> {
+        let first = messages.iter().map(|m| m.log_time).min().unwrap_or(0);
+        let from = first.saturating_add(self.start_ns);
+        let until = self.duration_ns.map(|d| from.saturating_add(d));
+        messages.retain(|m| {
+            self.wants(&m.topic) && m.log_time >= from && until.is_none_or(|u| m.log_time < u)
+        });
+        messages.sort_by_key(|m| m.log_time);
+        messages
+    }
+
+    /// The key a recorded topic is published under.
+    pub fn key_for(&self, topic: &str) -> String {
+        let mut key = topic.to_owned();
+        for (from, to) in &self.remap {
+            if let Some(rest) = key.strip_prefix(from.as_str())
+                && (rest.is_empty() || rest.starts_with('/'))
+            {
+                key = format!("{to}{rest}");
+                break;
+            }
+        }
+        match &self.prefix {
+            Some(prefix) => format!("{}/{key}", prefix.trim_end_matches('/')),
+            None => key,
+        }
+    }
+}
+
+fn matches(pattern: &str, topic: &str) -> bool {
+    match (KeyExpr::new(pattern), KeyExpr::new(topic)) {
+        (Ok(p), Ok(t)) => p.includes(&t),
+        _ => false,
+    }
+}
+
+/// What a replay sent.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ReplayOutcome {
+    pub messages: u64,
+    pub passes: u64,
+}
+
+/// Runs the replay until the end of the recording (or Ctrl-C with `--loop`).
+pub async fn run(args: ReplayArgs) -> anyhow::Result<ReplayOutcome> {
+    let recording = Recording::open(&args.file)?;
+    let summary = recording.summary()?;
+    let mut topics: Vec<String> = summary.channels.values().map(|c| c.topic.clone()).collect();
+    topics.sort();
+    let selection = Selection::new(&args, &topics)?;
+    let all: Vec<RecordedMessage> = recording
+        .messages()?
+        .collect::<Result<_, _>>()
+        .with_context(|| format!("reading {}", args.file.display()))?;
+    let messages = selection.pick(all);
+    if messages.is_empty() {
+        bail!(
+            "nothing to replay: no message of {} matches the topics and time window",
+            args.file.display()
+        );
+    }
+
+    let node = Node::open(&args.name, &args.device, &args.bus).await?;
+    let mut publishers: HashMap<String, RawPublisher> = HashMap::new();
+    for m in &messages {
+        if !publishers.contains_key(&m.topic) {
+            let key = selection.key_for(&m.topic);
+            let p = node.raw_publisher(&key, &m.schema_name).await?;
+            publishers.insert(m.topic.clone(), p);
+        }
+    }
+    let status = node.start_status().await?;
+    wait_for_subscribers(&publishers, args.wait_for_subscribers).await?;
+    node.counters.report(
+        StatusLevel::Ok,
+        format!("replaying {}", args.file.display()),
+    );
+    tracing::info!(
+        "replaying {} messages of {} topic(s) from {} at rate {}",
+        messages.len(),
+        publishers.len(),
+        args.file.display(),
+        args.rate
+    );
+
+    let shutdown = gait_runtime::shutdown_signal();
+    tokio::pin!(shutdown);
+    let mut pacer = Pacer::new(args.rate);
+    let mut outcome = ReplayOutcome {
+        messages: 0,
+        passes: 0,
+    };
+    'passes: loop {
+        pacer.restart();
+        for m in &messages {
+            tokio::select! {
+                biased;
+                _ = &mut shutdown => break 'passes,
+                _ = pacer.wait(m.log_time) => {}
+            }
+            if let Some(p) = publishers.get(&m.topic) {
+                p.put(m.data.clone()).await?;
+                outcome.messages += 1;
+            }
+        }
+        outcome.passes += 1;
+        if !args.repeat {
+            break;
+        }
+    }
+    // Give the transmit queue time to drain before the session closes.
+    tokio::time::sleep(Duration::from_millis(1000)).await;
+    drop(status);
+    drop(publishers);
+    let _ = node.close().await;
+    Ok(outcome)
+}
+
+async fn wait_for_subscribers(
+    publishers: &HashMap<String, RawPublisher>,
+    seconds: f64,
+) -> anyhow::Result<()> {
+    if seconds <= 0.0 {
+        return Ok(());
+    }
+    let deadline = tokio::time::Instant::now() + Duration::from_secs_f64(seconds);
+    for (topic, p) in publishers {
+        while !p.has_subscribers().await? {
+            if tokio::time::Instant::now() >= deadline {
+                tracing::warn!("no subscriber for {topic} after {seconds} s; replaying anyway");
+                return Ok(());
+            }
+            tokio::time::sleep(Duration::from_millis(20)).await;
+        }
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::Parser;
+
+    #[derive(Parser)]
+    struct Cli {
+        #[command(flatten)]
+        args: ReplayArgs,
+    }
+
+    fn args(extra: &[&str]) -> ReplayArgs {
+        let mut argv = vec!["replay", "x.mcap"];
+        argv.extend_from_slice(extra);
+        Cli::parse_from(argv).args
+    }
+
+    fn msg(topic: &str, t: u64) -> RecordedMessage {
+        RecordedMessage {
+            topic: topic.into(),
+            schema_name: "gait.v1.ImuRaw".into(),
+            sequence: 0,
+            log_time: t,
+            publish_time: t,
+            data: vec![],
+        }
+    }
+
+    #[test]
+    fn default_is_the_raw_stream_else_calibrated() {
+        let topics = vec!["gait/lb01/imu/raw".into(), "gait/lb01/orientation".into()];
+        let s = Selection::new(&args(&[]), &topics).unwrap();
+        assert!(s.wants("gait/lb01/imu/raw"));
+        assert!(!s.wants("gait/lb01/orientation"));
+        let imported = vec!["gait/lb01/imu/calibrated".into()];
+        let s = Selection::new(&args(&[]), &imported).unwrap();
+        assert!(s.wants("gait/lb01/imu/calibrated"));
+        let err = Selection::new(&args(&[]), &["gait/lb01/status/x".into()]).unwrap_err();
+        assert!(err.to_string().contains("--topics or --all"), "{err}");
+    }
+
+    #[test]
+    fn window_and_order() {
+        let s = Selection::new(&args(&["--all", "--start", "1", "--duration", "2"]), &[]).unwrap();
+        let picked = s.pick(vec![
+            msg("a", 3_400_000_000),
+            msg("a", 500_000_000),
+            msg("a", 1_400_000_000),
+            msg("b", 1_600_000_000),
+            msg("a", 3_600_000_000),
+        ]);
+        let times: Vec<u64> = picked.iter().map(|m| m.log_time).collect();
+        assert_eq!(times, vec![1_600_000_000, 3_400_000_000]);
+    }
+
+    #[test]
+    fn remap_and_prefix() {
+        let s = Selection::new(
+            &args(&[
+                "--all",
+                "--remap",
+                "gait/lb01=gait/lb02",
+                "--prefix",
+                "replay",
+            ]),
+            &[],
+        )
+        .unwrap();
+        assert_eq!(s.key_for("gait/lb01/imu/raw"), "replay/gait/lb02/imu/raw");
+        assert_eq!(s.key_for("gait/lb011/imu/raw"), "replay/gait/lb011/imu/raw");
+    }
+
+    #[test]
+    fn bad_options_are_refused() {
+        assert!(Selection::new(&args(&["--all", "--rate=-1"]), &[]).is_err());
+        assert!(Selection::new(&args(&["--all", "--start", "NaN"]), &[]).is_err());
+        assert!(Selection::new(&args(&["--topics", "a//b"]), &[]).is_err());
+    }
+}
