@@ -1,1 +1,157 @@
+//! Helpers of the end-to-end tests: the workspace's executables, free loopback ports, launch
+//! files in temporary directories, and an independent reader of recordings that decodes every
+//! message with the schema embedded in the file only (as Foxglove does).
+use std::collections::BTreeMap;
+use std::net::TcpListener;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
 
+use prost_reflect::{DescriptorPool, DynamicMessage};
+
+/// The repository root.
+pub fn repo() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+/// Path of a workspace executable (`cargo build --bins` puts them beside the test binaries).
+pub fn bin(name: &str) -> PathBuf {
+    let exe = std::env::current_exe().expect("test executable path");
+    let dir = exe
+        .parent()
+        .and_then(|deps| deps.parent())
+        .expect("target directory");
+    let path = dir.join(name);
+    assert!(
+        path.is_file(),
+        "{} is missing: the end-to-end tests run the real executables; build them first with `cargo build --bins`",
+        path.display()
+    );
+    path
+}
+
+/// A TCP port on 127.0.0.1 that was free a moment ago.
+pub fn free_port() -> u16 {
+    TcpListener::bind("127.0.0.1:0")
+        .and_then(|l| l.local_addr())
+        .map(|a| a.port())
+        .expect("a free loopback port")
+}
+
+/// Runs `gait ARGS` to completion.
+pub fn gait(args: &[&str]) -> Output {
+    Command::new(bin("gait"))
+        .args(args)
+        .current_dir(repo())
+        .env("RUST_BACKTRACE", "0")
+        .output()
+        .expect("running gait")
+}
+
+pub fn text(output: &Output) -> String {
+    format!(
+        "{}{}",
+        String::from_utf8_lossy(&output.stdout),
+        String::from_utf8_lossy(&output.stderr)
+    )
+}
+
+/// Asserts that a command failed cleanly: non-zero exit, an `error:` line, no panic.
+pub fn assert_clean_failure(output: &Output, expected: &str) {
+    let all = text(output);
+    assert!(!output.status.success(), "expected a failure, got success:\n{all}");
+    assert!(!all.contains("panicked"), "panic:\n{all}");
+    assert!(all.contains("error:"), "no error message:\n{all}");
+    assert!(all.contains(expected), "expected `{expected}` in:\n{all}");
+}
+
+/// One message as an independent reader sees it.
+#[derive(Debug, Clone)]
+pub struct DecodedMessage {
+    pub topic: String,
+    pub schema: String,
+    pub log_time: u64,
+    pub publish_time: u64,
+    pub data: Vec<u8>,
+    pub message: DynamicMessage,
+}
+
+/// Reads a finished recording with the `mcap` crate and decodes every message with the
+/// FileDescriptorSet embedded in its channel's schema record, nothing else.
+pub fn read_independently(path: &Path) -> Vec<DecodedMessage> {
+    let bytes = std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let summary = mcap::Summary::read(&bytes)
+        .expect("summary readable")
+        .expect("the recording has a summary (it was finished)");
+    assert!(!summary.chunk_indexes.is_empty(), "chunked file");
+    let mut pools: BTreeMap<u16, DescriptorPool> = BTreeMap::new();
+    for (id, schema) in &summary.schemas {
+        assert_eq!(schema.encoding, "protobuf");
+        pools.insert(
+            *id,
+            DescriptorPool::decode(schema.data.as_ref()).expect("embedded FileDescriptorSet"),
+        );
+    }
+    let mut out = Vec::new();
+    for message in mcap::MessageStream::new(&bytes).expect("stream") {
+        let m = message.expect("message readable");
+        let schema = m.channel.schema.as_ref().expect("every channel has a schema");
+        let descriptor = pools[&schema.id]
+            .get_message_by_name(&schema.name)
+            .unwrap_or_else(|| panic!("{} not in its own schema", schema.name));
+        let decoded = DynamicMessage::decode(descriptor, m.data.as_ref())
+            .unwrap_or_else(|e| panic!("{} on {} does not decode: {e}", schema.name, m.channel.topic));
+        out.push(DecodedMessage {
+            topic: m.channel.topic.clone(),
+            schema: schema.name.clone(),
+            log_time: m.log_time,
+            publish_time: m.publish_time,
+            data: m.data.into_owned(),
+            message: decoded,
+        });
+    }
+    out
+}
+
+/// Messages of one topic, in file order.
+pub fn on_topic<'a>(messages: &'a [DecodedMessage], topic: &str) -> Vec<&'a DecodedMessage> {
+    messages.iter().filter(|m| m.topic == topic).collect()
+}
+
+/// Runs `tests/e2e/check_mcap.py` (Python `mcap` + `mcap-protobuf-support`) on a recording
+/// when `GAIT_E2E_PYTHON` names an interpreter that has them (CI sets it); returns its
+/// per-topic counts, or `None` when skipped.
+pub fn python_counts(path: &Path) -> Option<BTreeMap<String, u64>> {
+    let Some(python) = std::env::var_os("GAIT_E2E_PYTHON") else {
+        eprintln!("SKIPPED the Python MCAP reader check: set GAIT_E2E_PYTHON (CI does)");
+        return None;
+    };
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("check_mcap.py");
+    let output = Command::new(python)
+        .arg(script)
+        .arg(path)
+        .output()
+        .expect("running the Python checker");
+    assert!(output.status.success(), "Python reader failed:\n{}", text(&output));
+    Some(serde_json::from_slice(&output.stdout).expect("checker prints JSON counts"))
+}
+
+/// A launch file in `dir` with the router on `port`.
+pub fn write_launch(dir: &Path, port: u16, nodes: &str) -> PathBuf {
+    let path = dir.join("test.yaml");
+    let text = format!(
+        "name: e2e\ndevice: lb01\nrouter:\n  listen: [tcp/127.0.0.1:{port}]\nnodes:\n{nodes}"
+    );
+    std::fs::write(&path, text).expect("writing the launch file");
+    path
+}
+
+/// The single recording the recorder wrote into `dir`.
+pub fn only_recording(dir: &Path) -> PathBuf {
+    let found: Vec<PathBuf> = std::fs::read_dir(dir)
+        .expect("output directory")
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "mcap"))
+        .collect();
+    assert_eq!(found.len(), 1, "expected one recording in {}: {found:?}", dir.display());
+    found[0].clone()
+}

@@ -1,0 +1,142 @@
+//! Bad input gives a clear message and a non-zero exit (or a counted, reported skip): never a
+//! panic, never a half-written output file.
+use gait_e2e::*;
+
+const HEAD: &str = "t_s,acc_x_mps2,acc_y_mps2,acc_z_mps2,gyr_x_rads,gyr_y_rads,gyr_z_rads\n";
+
+fn no_output(path: &std::path::Path) {
+    assert!(!path.exists(), "{} was left behind", path.display());
+    assert!(!gait_recorder::part_path(path).exists(), "{}.part was left behind", path.display());
+}
+
+#[test]
+fn truncated_recording() {
+    let dir = tempfile::tempdir().unwrap();
+    let bytes = std::fs::read(repo().join("recordings/lab-walk.mcap")).unwrap();
+    let cut = dir.path().join("cut.mcap");
+    std::fs::write(&cut, &bytes[..bytes.len() * 2 / 3]).unwrap();
+    for command in ["replay", "info"] {
+        let out = gait(&[command, &cut.to_string_lossy()]);
+        assert_clean_failure(&out, "gait recover");
+    }
+    // ... and recover salvages its readable part.
+    let fixed = dir.path().join("fixed.mcap");
+    let out = gait(&["recover", &cut.to_string_lossy(), "-o", &fixed.to_string_lossy()]);
+    assert!(out.status.success(), "{}", text(&out));
+    let n = read_independently(&fixed).len();
+    assert!(n > 0 && n < 1246, "{n}");
+}
+
+#[test]
+fn not_a_recording() {
+    let dir = tempfile::tempdir().unwrap();
+    let junk = dir.path().join("junk.mcap");
+    std::fs::write(&junk, b"hello, this is not MCAP at all................................").unwrap();
+    assert_clean_failure(&gait(&["info", &junk.to_string_lossy()]), "junk.mcap");
+    let out = dir.path().join("out.mcap");
+    assert_clean_failure(
+        &gait(&["recover", &junk.to_string_lossy(), "-o", &out.to_string_lossy()]),
+        "not a valid MCAP",
+    );
+    no_output(&out);
+    assert_clean_failure(&gait(&["replay", "/nonexistent/x.mcap"]), "/nonexistent/x.mcap");
+}
+
+#[test]
+fn csv_with_a_malformed_row() {
+    let dir = tempfile::tempdir().unwrap();
+    let csv = dir.path().join("bad.imu.csv");
+    std::fs::write(&csv, format!("{HEAD}0,9.8,0,0,0,0,0\n0.01,9.8,oops,0,0,0,0\n")).unwrap();
+    let out = dir.path().join("bad.mcap");
+    assert_clean_failure(&gait(&["import", &csv.to_string_lossy(), "-o", &out.to_string_lossy()]), "line 3");
+    no_output(&out);
+}
+
+#[test]
+fn csv_with_missing_columns() {
+    let dir = tempfile::tempdir().unwrap();
+    let csv = dir.path().join("cols.imu.csv");
+    std::fs::write(&csv, "t_s,acc_x_mps2,acc_y_mps2\n0,1,2\n").unwrap();
+    let out = dir.path().join("cols.mcap");
+    assert_clean_failure(&gait(&["import", &csv.to_string_lossy(), "-o", &out.to_string_lossy()]), "acc_z_mps2");
+    no_output(&out);
+    std::fs::write(&csv, HEAD).unwrap();
+    assert_clean_failure(&gait(&["import", &csv.to_string_lossy(), "-o", &out.to_string_lossy()]), "no samples");
+    no_output(&out);
+}
+
+#[test]
+fn csv_with_nan_rows_is_imported_with_a_reported_skip() {
+    let dir = tempfile::tempdir().unwrap();
+    let csv = dir.path().join("nan.imu.csv");
+    std::fs::write(&csv, format!("{HEAD}0,9.8,0,0,0,0,0\n0.01,NaN,0,0,0,0,0\n0.02,9.8,0,0,0,0,0\n")).unwrap();
+    let out = dir.path().join("nan.mcap");
+    let result = gait(&["import", &csv.to_string_lossy(), "-o", &out.to_string_lossy()]);
+    assert!(result.status.success(), "{}", text(&result));
+    assert!(text(&result).contains("1 rows skipped (NaN or infinite values)"), "{}", text(&result));
+    assert_eq!(read_independently(&out).len(), 2);
+    let meta = gait_recorder::Recording::open(&out).unwrap().metadata().unwrap();
+    assert_eq!(meta["session"]["skipped_non_finite_rows"], "1");
+}
+
+#[test]
+fn import_refuses_bad_options() {
+    let csv = repo().join("recordings/lab-walk.imu.csv");
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("o.mcap");
+    let run = |extra: &[&str]| {
+        let mut args = vec!["import", csv.to_str().unwrap(), "-o", out.to_str().unwrap()];
+        args.extend_from_slice(extra);
+        gait(&args)
+    };
+    let r = run(&["--axes", "x=forward,y=right,z=up"]);
+    assert!(!r.status.success() && text(&r).contains("mirror image"), "{}", text(&r));
+    assert_clean_failure(&run(&["--fs", "0"]), "--fs");
+    assert_clean_failure(&run(&["--device", "Jane Doe"]), "never a name");
+    no_output(&out);
+}
+
+#[test]
+fn invalid_launch_files() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("bad.yaml");
+    std::fs::write(&file, "name: x\nnodes:\n  - id: a\n    bin: gait-recorder\n    restrat: always\n").unwrap();
+    assert_clean_failure(&gait(&["launch", "--check", &file.to_string_lossy()]), "unknown field `restrat`");
+    std::fs::write(&file, "name: x\nnodes:\n  - id: a\n    bin: gait-no-such-node\n").unwrap();
+    assert_clean_failure(&gait(&["launch", "--check", &file.to_string_lossy()]), "`gait-no-such-node` not found");
+    std::fs::write(&file, "name: [unclosed\n").unwrap();
+    assert_clean_failure(&gait(&["launch", &file.to_string_lossy()]), "bad.yaml");
+    assert_clean_failure(&gait(&["launch", "/nonexistent/launch.yaml"]), "cannot read");
+}
+
+#[test]
+fn bundled_launch_files_are_valid() {
+    for name in ["launch/replay.yaml", "launch/import.yaml"] {
+        let out = gait(&["launch", "--check", name]);
+        assert!(out.status.success(), "{name}: {}", text(&out));
+    }
+}
+
+#[test]
+fn bundled_recording_is_the_import_of_the_bundled_csv() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("walk.mcap");
+    let r = gait(&[
+        "import",
+        "recordings/lab-walk.imu.csv",
+        "-o",
+        &out.to_string_lossy(),
+        "--axes",
+        "x=up,y=right,z=forward",
+        "--start-time",
+        "2024-01-01T10:00:00Z",
+    ]);
+    assert!(r.status.success(), "{}", text(&r));
+    let fresh: Vec<_> = read_independently(&out).into_iter().map(|m| (m.log_time, m.data)).collect();
+    let bundled: Vec<_> = read_independently(&repo().join("recordings/lab-walk.mcap"))
+        .into_iter()
+        .map(|m| (m.log_time, m.data))
+        .collect();
+    assert_eq!(fresh.len(), 1246);
+    assert_eq!(fresh, bundled);
+}
