@@ -382,6 +382,18 @@ fn spawn_writer(
         .expect("spawning the writer thread")
 }
 
+/// Prints what a finished recording holds (to stderr, like all logs).
+pub fn print_outcome(outcome: &RecordOutcome) {
+    let total: u64 = outcome.messages.values().sum();
+    eprintln!("recorded {total} messages to {}", outcome.path.display());
+    for (topic, n) in &outcome.messages {
+        eprintln!("  {n:>9}  {topic}");
+    }
+    for (reason, n) in &outcome.skipped {
+        eprintln!("  skipped {n} messages: {reason}");
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -402,17 +414,5 @@ mod tests {
             output_path(Path::new("x/y.mcap"), "lb01"),
             PathBuf::from("x/y.mcap")
         );
-    }
-}
-
-/// Prints what a finished recording holds (to stderr, like all logs).
-pub fn print_outcome(outcome: &RecordOutcome) {
-    let total: u64 = outcome.messages.values().sum();
-    eprintln!("recorded {total} messages to {}", outcome.path.display());
-    for (topic, n) in &outcome.messages {
-        eprintln!("  {n:>9}  {topic}");
-    }
-    for (reason, n) in &outcome.skipped {
-        eprintln!("  skipped {n} messages: {reason}");
     }
 }

@@ -58,7 +58,10 @@ pub fn text(output: &Output) -> String {
 /// Asserts that a command failed cleanly: non-zero exit, an `error:` line, no panic.
 pub fn assert_clean_failure(output: &Output, expected: &str) {
     let all = text(output);
-    assert!(!output.status.success(), "expected a failure, got success:\n{all}");
+    assert!(
+        !output.status.success(),
+        "expected a failure, got success:\n{all}"
+    );
     assert!(!all.contains("panicked"), "panic:\n{all}");
     assert!(all.contains("error:"), "no error message:\n{all}");
     assert!(all.contains(expected), "expected `{expected}` in:\n{all}");
@@ -94,12 +97,20 @@ pub fn read_independently(path: &Path) -> Vec<DecodedMessage> {
     let mut out = Vec::new();
     for message in mcap::MessageStream::new(&bytes).expect("stream") {
         let m = message.expect("message readable");
-        let schema = m.channel.schema.as_ref().expect("every channel has a schema");
+        let schema = m
+            .channel
+            .schema
+            .as_ref()
+            .expect("every channel has a schema");
         let descriptor = pools[&schema.id]
             .get_message_by_name(&schema.name)
             .unwrap_or_else(|| panic!("{} not in its own schema", schema.name));
-        let decoded = DynamicMessage::decode(descriptor, m.data.as_ref())
-            .unwrap_or_else(|e| panic!("{} on {} does not decode: {e}", schema.name, m.channel.topic));
+        let decoded = DynamicMessage::decode(descriptor, m.data.as_ref()).unwrap_or_else(|e| {
+            panic!(
+                "{} on {} does not decode: {e}",
+                schema.name, m.channel.topic
+            )
+        });
         out.push(DecodedMessage {
             topic: m.channel.topic.clone(),
             schema: schema.name.clone(),
@@ -131,7 +142,11 @@ pub fn python_counts(path: &Path) -> Option<BTreeMap<String, u64>> {
         .arg(path)
         .output()
         .expect("running the Python checker");
-    assert!(output.status.success(), "Python reader failed:\n{}", text(&output));
+    assert!(
+        output.status.success(),
+        "Python reader failed:\n{}",
+        text(&output)
+    );
     Some(serde_json::from_slice(&output.stdout).expect("checker prints JSON counts"))
 }
 
@@ -152,6 +167,11 @@ pub fn only_recording(dir: &Path) -> PathBuf {
         .filter_map(|e| e.ok().map(|e| e.path()))
         .filter(|p| p.extension().is_some_and(|x| x == "mcap"))
         .collect();
-    assert_eq!(found.len(), 1, "expected one recording in {}: {found:?}", dir.display());
+    assert_eq!(
+        found.len(),
+        1,
+        "expected one recording in {}: {found:?}",
+        dir.display()
+    );
     found[0].clone()
 }

@@ -6,7 +6,11 @@ const HEAD: &str = "t_s,acc_x_mps2,acc_y_mps2,acc_z_mps2,gyr_x_rads,gyr_y_rads,g
 
 fn no_output(path: &std::path::Path) {
     assert!(!path.exists(), "{} was left behind", path.display());
-    assert!(!gait_recorder::part_path(path).exists(), "{}.part was left behind", path.display());
+    assert!(
+        !gait_recorder::part_path(path).exists(),
+        "{}.part was left behind",
+        path.display()
+    );
 }
 
 #[test]
@@ -21,7 +25,12 @@ fn truncated_recording() {
     }
     // ... and recover salvages its readable part.
     let fixed = dir.path().join("fixed.mcap");
-    let out = gait(&["recover", &cut.to_string_lossy(), "-o", &fixed.to_string_lossy()]);
+    let out = gait(&[
+        "recover",
+        &cut.to_string_lossy(),
+        "-o",
+        &fixed.to_string_lossy(),
+    ]);
     assert!(out.status.success(), "{}", text(&out));
     let n = read_independently(&fixed).len();
     assert!(n > 0 && n < 1246, "{n}");
@@ -31,24 +40,48 @@ fn truncated_recording() {
 fn not_a_recording() {
     let dir = tempfile::tempdir().unwrap();
     let junk = dir.path().join("junk.mcap");
-    std::fs::write(&junk, b"hello, this is not MCAP at all................................").unwrap();
+    std::fs::write(
+        &junk,
+        b"hello, this is not MCAP at all................................",
+    )
+    .unwrap();
     assert_clean_failure(&gait(&["info", &junk.to_string_lossy()]), "junk.mcap");
     let out = dir.path().join("out.mcap");
     assert_clean_failure(
-        &gait(&["recover", &junk.to_string_lossy(), "-o", &out.to_string_lossy()]),
+        &gait(&[
+            "recover",
+            &junk.to_string_lossy(),
+            "-o",
+            &out.to_string_lossy(),
+        ]),
         "not a valid MCAP",
     );
     no_output(&out);
-    assert_clean_failure(&gait(&["replay", "/nonexistent/x.mcap"]), "/nonexistent/x.mcap");
+    assert_clean_failure(
+        &gait(&["replay", "/nonexistent/x.mcap"]),
+        "/nonexistent/x.mcap",
+    );
 }
 
 #[test]
 fn csv_with_a_malformed_row() {
     let dir = tempfile::tempdir().unwrap();
     let csv = dir.path().join("bad.imu.csv");
-    std::fs::write(&csv, format!("{HEAD}0,9.8,0,0,0,0,0\n0.01,9.8,oops,0,0,0,0\n")).unwrap();
+    std::fs::write(
+        &csv,
+        format!("{HEAD}0,9.8,0,0,0,0,0\n0.01,9.8,oops,0,0,0,0\n"),
+    )
+    .unwrap();
     let out = dir.path().join("bad.mcap");
-    assert_clean_failure(&gait(&["import", &csv.to_string_lossy(), "-o", &out.to_string_lossy()]), "line 3");
+    assert_clean_failure(
+        &gait(&[
+            "import",
+            &csv.to_string_lossy(),
+            "-o",
+            &out.to_string_lossy(),
+        ]),
+        "line 3",
+    );
     no_output(&out);
 }
 
@@ -58,10 +91,26 @@ fn csv_with_missing_columns() {
     let csv = dir.path().join("cols.imu.csv");
     std::fs::write(&csv, "t_s,acc_x_mps2,acc_y_mps2\n0,1,2\n").unwrap();
     let out = dir.path().join("cols.mcap");
-    assert_clean_failure(&gait(&["import", &csv.to_string_lossy(), "-o", &out.to_string_lossy()]), "acc_z_mps2");
+    assert_clean_failure(
+        &gait(&[
+            "import",
+            &csv.to_string_lossy(),
+            "-o",
+            &out.to_string_lossy(),
+        ]),
+        "acc_z_mps2",
+    );
     no_output(&out);
     std::fs::write(&csv, HEAD).unwrap();
-    assert_clean_failure(&gait(&["import", &csv.to_string_lossy(), "-o", &out.to_string_lossy()]), "no samples");
+    assert_clean_failure(
+        &gait(&[
+            "import",
+            &csv.to_string_lossy(),
+            "-o",
+            &out.to_string_lossy(),
+        ]),
+        "no samples",
+    );
     no_output(&out);
 }
 
@@ -69,13 +118,29 @@ fn csv_with_missing_columns() {
 fn csv_with_nan_rows_is_imported_with_a_reported_skip() {
     let dir = tempfile::tempdir().unwrap();
     let csv = dir.path().join("nan.imu.csv");
-    std::fs::write(&csv, format!("{HEAD}0,9.8,0,0,0,0,0\n0.01,NaN,0,0,0,0,0\n0.02,9.8,0,0,0,0,0\n")).unwrap();
+    std::fs::write(
+        &csv,
+        format!("{HEAD}0,9.8,0,0,0,0,0\n0.01,NaN,0,0,0,0,0\n0.02,9.8,0,0,0,0,0\n"),
+    )
+    .unwrap();
     let out = dir.path().join("nan.mcap");
-    let result = gait(&["import", &csv.to_string_lossy(), "-o", &out.to_string_lossy()]);
+    let result = gait(&[
+        "import",
+        &csv.to_string_lossy(),
+        "-o",
+        &out.to_string_lossy(),
+    ]);
     assert!(result.status.success(), "{}", text(&result));
-    assert!(text(&result).contains("1 rows skipped (NaN or infinite values)"), "{}", text(&result));
+    assert!(
+        text(&result).contains("1 rows skipped (NaN or infinite values)"),
+        "{}",
+        text(&result)
+    );
     assert_eq!(read_independently(&out).len(), 2);
-    let meta = gait_recorder::Recording::open(&out).unwrap().metadata().unwrap();
+    let meta = gait_recorder::Recording::open(&out)
+        .unwrap()
+        .metadata()
+        .unwrap();
     assert_eq!(meta["session"]["skipped_non_finite_rows"], "1");
 }
 
@@ -90,7 +155,11 @@ fn import_refuses_bad_options() {
         gait(&args)
     };
     let r = run(&["--axes", "x=forward,y=right,z=up"]);
-    assert!(!r.status.success() && text(&r).contains("mirror image"), "{}", text(&r));
+    assert!(
+        !r.status.success() && text(&r).contains("mirror image"),
+        "{}",
+        text(&r)
+    );
     assert_clean_failure(&run(&["--fs", "0"]), "--fs");
     assert_clean_failure(&run(&["--device", "Jane Doe"]), "never a name");
     no_output(&out);
@@ -100,13 +169,30 @@ fn import_refuses_bad_options() {
 fn invalid_launch_files() {
     let dir = tempfile::tempdir().unwrap();
     let file = dir.path().join("bad.yaml");
-    std::fs::write(&file, "name: x\nnodes:\n  - id: a\n    bin: gait-recorder\n    restrat: always\n").unwrap();
-    assert_clean_failure(&gait(&["launch", "--check", &file.to_string_lossy()]), "unknown field `restrat`");
-    std::fs::write(&file, "name: x\nnodes:\n  - id: a\n    bin: gait-no-such-node\n").unwrap();
-    assert_clean_failure(&gait(&["launch", "--check", &file.to_string_lossy()]), "`gait-no-such-node` not found");
+    std::fs::write(
+        &file,
+        "name: x\nnodes:\n  - id: a\n    bin: gait-recorder\n    restrat: always\n",
+    )
+    .unwrap();
+    assert_clean_failure(
+        &gait(&["launch", "--check", &file.to_string_lossy()]),
+        "unknown field `restrat`",
+    );
+    std::fs::write(
+        &file,
+        "name: x\nnodes:\n  - id: a\n    bin: gait-no-such-node\n",
+    )
+    .unwrap();
+    assert_clean_failure(
+        &gait(&["launch", "--check", &file.to_string_lossy()]),
+        "`gait-no-such-node` not found",
+    );
     std::fs::write(&file, "name: [unclosed\n").unwrap();
     assert_clean_failure(&gait(&["launch", &file.to_string_lossy()]), "bad.yaml");
-    assert_clean_failure(&gait(&["launch", "/nonexistent/launch.yaml"]), "cannot read");
+    assert_clean_failure(
+        &gait(&["launch", "/nonexistent/launch.yaml"]),
+        "cannot read",
+    );
 }
 
 #[test]
@@ -132,7 +218,10 @@ fn bundled_recording_is_the_import_of_the_bundled_csv() {
         "2024-01-01T10:00:00Z",
     ]);
     assert!(r.status.success(), "{}", text(&r));
-    let fresh: Vec<_> = read_independently(&out).into_iter().map(|m| (m.log_time, m.data)).collect();
+    let fresh: Vec<_> = read_independently(&out)
+        .into_iter()
+        .map(|m| (m.log_time, m.data))
+        .collect();
     let bundled: Vec<_> = read_independently(&repo().join("recordings/lab-walk.mcap"))
         .into_iter()
         .map(|m| (m.log_time, m.data))

@@ -13,7 +13,11 @@ use prost::Message;
 const WALK: &str = "recordings/lab-walk.mcap";
 const WALK_TOPIC: &str = "gait/lb01/imu/calibrated";
 
-fn replay_launch(dir: &Path, file: &Path, extra_params: &str) -> (std::path::PathBuf, std::path::PathBuf) {
+fn replay_launch(
+    dir: &Path,
+    file: &Path,
+    extra_params: &str,
+) -> (std::path::PathBuf, std::path::PathBuf) {
     let out = dir.join("out");
     let launch = write_launch(
         dir,
@@ -50,14 +54,28 @@ fn replayed_walk_is_recorded_completely_and_decodes_with_embedded_schemas() {
     for (a, b) in original.iter().zip(&imu) {
         assert_eq!(a.data, b.data, "payload bytes unchanged");
     }
-    assert!(recorded.iter().all(|m| m.log_time > 0 && m.publish_time > 0));
+    assert!(
+        recorded
+            .iter()
+            .all(|m| m.log_time > 0 && m.publish_time > 0)
+    );
     // log_time is a receive time on the wall clock of this run, not the recording's.
-    let now = SystemTime::now().duration_since(UNIX_EPOCH).unwrap().as_nanos() as u64;
+    let now = SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .unwrap()
+        .as_nanos() as u64;
     assert!(imu.iter().all(|m| now - m.log_time < 600_000_000_000));
-    assert!(recorded.iter().any(|m| m.topic == "gait/lb01/status/replay"));
+    assert!(
+        recorded
+            .iter()
+            .any(|m| m.topic == "gait/lb01/status/replay")
+    );
     assert!(recorded.iter().any(|m| m.schema == "gait.v1.NodeStatus"));
 
-    let meta = gait_recorder::Recording::open(&recording).unwrap().metadata().unwrap();
+    let meta = gait_recorder::Recording::open(&recording)
+        .unwrap()
+        .metadata()
+        .unwrap();
     assert!(!meta["session"]["session_id"].is_empty());
     assert_eq!(meta["session"]["protocol"], "e2e");
     assert!(meta["launch"]["text"].contains("gait-replay"));
@@ -76,16 +94,25 @@ fn replay_at_rate_0_and_rate_1_gives_identical_messages() {
     let mut runs = Vec::new();
     for rate in ["0", "1"] {
         let dir = tempfile::tempdir().unwrap();
-        let (launch, out) =
-            replay_launch(dir.path(), &walk, &format!("rate: {rate}, start: 2, duration: 3"));
+        let (launch, out) = replay_launch(
+            dir.path(),
+            &walk,
+            &format!("rate: {rate}, start: 2, duration: 3"),
+        );
         let started = Instant::now();
         launch_ok(&launch);
         let took = started.elapsed();
         if rate == "1" {
-            assert!(took >= Duration::from_secs(3), "rate 1 keeps the original timing ({took:?})");
+            assert!(
+                took >= Duration::from_secs(3),
+                "rate 1 keeps the original timing ({took:?})"
+            );
         }
         let messages = read_independently(&only_recording(&out));
-        let data: Vec<Vec<u8>> = on_topic(&messages, WALK_TOPIC).iter().map(|m| m.data.clone()).collect();
+        let data: Vec<Vec<u8>> = on_topic(&messages, WALK_TOPIC)
+            .iter()
+            .map(|m| m.data.clone())
+            .collect();
         runs.push(data);
     }
     assert_eq!(runs[0].len(), 300, "3 s of a 100 Hz recording");
@@ -127,7 +154,14 @@ fn one_million_messages_replayed_at_full_speed_are_all_recorded() {
     for i in 0..N {
         let t = t0 + i * 1_000_000_000 / 238;
         writer
-            .write("gait/lb01/imu/raw", "gait.v1.ImuRaw", i as u32, t, t, &imu_raw(i, t))
+            .write(
+                "gait/lb01/imu/raw",
+                "gait.v1.ImuRaw",
+                i as u32,
+                t,
+                t,
+                &imu_raw(i, t),
+            )
             .unwrap();
     }
     writer.finish().unwrap();
@@ -135,7 +169,10 @@ fn one_million_messages_replayed_at_full_speed_are_all_recorded() {
     let (launch, out) = replay_launch(dir.path(), &source, "rate: 0");
     let started = Instant::now();
     launch_ok(&launch);
-    eprintln!("1M messages replayed and recorded in {:?}", started.elapsed());
+    eprintln!(
+        "1M messages replayed and recorded in {:?}",
+        started.elapsed()
+    );
     let recording = only_recording(&out);
     let bytes = std::fs::read(&recording).unwrap();
     let mut expected_seq = 0u32;
@@ -179,7 +216,10 @@ fn killed_recorder_leaves_everything_up_to_its_last_flush() {
         .spawn()
         .unwrap();
     std::thread::sleep(Duration::from_secs(5));
-    let killed_at = SystemTime::now().duration_since(UNIX_EPOCH).unwrap().as_nanos() as u64;
+    let killed_at = SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .unwrap()
+        .as_nanos() as u64;
     recorder.kill().unwrap(); // SIGKILL
     recorder.wait().unwrap();
     let _ = nix::sys::signal::kill(
@@ -188,11 +228,19 @@ fn killed_recorder_leaves_everything_up_to_its_last_flush() {
     );
     launcher.wait().unwrap();
 
-    assert!(!out.exists(), "a killed recorder never leaves a file that looks complete");
+    assert!(
+        !out.exists(),
+        "a killed recorder never leaves a file that looks complete"
+    );
     let part = gait_recorder::part_path(&out);
     assert!(part.exists());
     let recovered = dir.path().join("recovered.mcap");
-    let r = gait(&["recover", &part.to_string_lossy(), "-o", &recovered.to_string_lossy()]);
+    let r = gait(&[
+        "recover",
+        &part.to_string_lossy(),
+        "-o",
+        &recovered.to_string_lossy(),
+    ]);
     assert!(r.status.success(), "{}", text(&r));
     let messages = read_independently(&recovered);
     let imu = on_topic(&messages, WALK_TOPIC);
@@ -206,13 +254,28 @@ fn killed_recorder_leaves_everything_up_to_its_last_flush() {
     );
     let seqs: Vec<u64> = imu
         .iter()
-        .map(|m| gait_schemas::v1::HeaderOnly::decode(m.data.as_slice()).unwrap().header.unwrap().seq)
+        .map(|m| {
+            gait_schemas::v1::HeaderOnly::decode(m.data.as_slice())
+                .unwrap()
+                .header
+                .unwrap()
+                .seq
+        })
         .collect();
     for pair in seqs.windows(2) {
-        assert!(pair[1] == pair[0] + 1 || pair[1] == 0, "gap in recovered data: {pair:?}");
+        assert!(
+            pair[1] == pair[0] + 1 || pair[1] == 0,
+            "gap in recovered data: {pair:?}"
+        );
     }
-    let meta = gait_recorder::Recording::open(&recovered).unwrap().metadata().unwrap();
-    assert!(meta.contains_key("session"), "metadata written at start survives the kill");
+    let meta = gait_recorder::Recording::open(&recovered)
+        .unwrap()
+        .metadata()
+        .unwrap();
+    assert!(
+        meta.contains_key("session"),
+        "metadata written at start survives the kill"
+    );
 }
 
 #[test]
@@ -224,16 +287,29 @@ fn messages_of_unknown_schema_are_counted_and_reported_not_recorded() {
         let file = std::io::BufWriter::new(std::fs::File::create(&source).unwrap());
         let mut w = mcap::Writer::new(file).unwrap();
         let ours = w
-            .add_schema("gait.v1.ImuRaw", "protobuf", &gait_schemas::schema_for("gait.v1.ImuRaw").unwrap())
+            .add_schema(
+                "gait.v1.ImuRaw",
+                "protobuf",
+                &gait_schemas::schema_for("gait.v1.ImuRaw").unwrap(),
+            )
             .unwrap();
         let theirs = w.add_schema("acme.Secret", "protobuf", b"").unwrap();
-        let a = w.add_channel(ours, "gait/lb01/imu/raw", "protobuf", &Default::default()).unwrap();
-        let b = w.add_channel(theirs, "gait/lb01/acme", "protobuf", &Default::default()).unwrap();
+        let a = w
+            .add_channel(ours, "gait/lb01/imu/raw", "protobuf", &Default::default())
+            .unwrap();
+        let b = w
+            .add_channel(theirs, "gait/lb01/acme", "protobuf", &Default::default())
+            .unwrap();
         for i in 0..50u64 {
             let t = 1_700_000_000_000_000_000 + i * 10_000_000;
             for (channel, data) in [(a, imu_raw(i, t)), (b, vec![1, 2, 3])] {
                 w.write_to_known_channel(
-                    &mcap::records::MessageHeader { channel_id: channel, sequence: i as u32, log_time: t, publish_time: t },
+                    &mcap::records::MessageHeader {
+                        channel_id: channel,
+                        sequence: i as u32,
+                        log_time: t,
+                        publish_time: t,
+                    },
                     &data,
                 )
                 .unwrap();
@@ -266,7 +342,10 @@ fn live_import_publishes_what_the_file_import_writes() {
     launch_ok(&launch);
     let live = read_independently(&only_recording(&out));
     let file = read_independently(&repo().join(WALK));
-    let live: Vec<_> = on_topic(&live, WALK_TOPIC).iter().map(|m| m.data.clone()).collect();
+    let live: Vec<_> = on_topic(&live, WALK_TOPIC)
+        .iter()
+        .map(|m| m.data.clone())
+        .collect();
     let file: Vec<_> = file.iter().map(|m| m.data.clone()).collect();
     assert_eq!(live, file, "same bytes live and offline");
 }
