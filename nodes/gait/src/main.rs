@@ -41,6 +41,14 @@ enum Command {
     },
     /// Show what a recording holds: topics, schemas, message counts, time span, metadata
     Info(info::InfoArgs),
+    /// Write the self-contained FileDescriptorSet (with all imports) of a message, or list them
+    Schema {
+        /// Fully qualified message name, e.g. gait.v1.ImuRaw (omit to list all)
+        name: Option<String>,
+        /// Output file [default: NAME.fds.bin]
+        #[arg(short, long)]
+        output: Option<PathBuf>,
+    },
 }
 
 async fn run(cli: Cli) -> anyhow::Result<()> {
@@ -80,7 +88,24 @@ async fn run(cli: Cli) -> anyhow::Result<()> {
             Ok(())
         }
         Command::Info(args) => info::run(&args),
+        Command::Schema { name, output } => schema(name, output),
     }
+}
+
+fn schema(name: Option<String>, output: Option<PathBuf>) -> anyhow::Result<()> {
+    let Some(name) = name else {
+        let pool = gait_schemas::pool()?;
+        for message in pool.all_messages() {
+            println!("{}", message.full_name());
+        }
+        return Ok(());
+    };
+    let bytes = gait_schemas::schema_for(&name)?;
+    let output = output.unwrap_or_else(|| PathBuf::from(format!("{name}.fds.bin")));
+    std::fs::write(&output, &bytes)
+        .map_err(|e| anyhow::anyhow!("cannot write {}: {e}", output.display()))?;
+    eprintln!("wrote {} ({} bytes)", output.display(), bytes.len());
+    Ok(())
 }
 
 fn default_recovered(input: &std::path::Path) -> PathBuf {
