@@ -28,6 +28,10 @@ enum Command {
     Replay(gait_replay::ReplayArgs),
     /// Convert an IMU CSV to a recording, or publish it live
     Import(gait_import::ImportArgs),
+    /// The serial-bridge node: a sensor unit on a serial port or TCP -> gait/<device>/imu/raw
+    Bridge(gait_serial_bridge::node::BridgeArgs),
+    /// A simulated sensor unit on a pseudo-terminal or TCP (firmware protocol, known truth, link faults)
+    Sim(gait_sensor_sim::SimArgs),
     /// Rewrite a killed recorder's .mcap.part (or a damaged file) into a complete recording
     Recover {
         /// The unfinished file (e.g. recordings/20260101-100000_lb01.mcap.part)
@@ -88,6 +92,10 @@ async fn run(cli: Cli) -> anyhow::Result<()> {
             Ok(())
         }
         Command::Info(args) => info::run(&args),
+        Command::Bridge(args) => gait_serial_bridge::node::run(args).await,
+        Command::Sim(args) => {
+            tokio::task::spawn_blocking(move || gait_sensor_sim::run(&args).map(|_| ())).await?
+        }
         Command::Schema { name, output } => schema(name, output),
     }
 }

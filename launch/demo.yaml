@@ -1,0 +1,28 @@
+# A simulated sensor unit walking, over a pseudo-terminal, through the serial bridge, recorded.
+#   cargo build --bins && target/debug/gait launch launch/demo.yaml
+# The simulator streams 30 s of walking at 238 Hz over a Bluetooth-like link (bursts, a few
+# corrupted bytes) and then ends the launch; the recording is in recordings/out/.
+name: demo
+device: lb01
+nodes:
+  - id: recorder
+    bin: gait-recorder
+    params:
+      output: recordings/out
+      meta: protocol=simulated-walk
+  - id: serial-bridge
+    bin: gait-serial-bridge
+    params:
+      port: recordings/out/sim-tty
+      max-retry-s: 0.2
+  - id: sim
+    bin: gait
+    args: [sim]
+    params:
+      pty: recordings/out/sim-tty
+      source: walk
+      duration: 30
+      corrupt: 0.0005
+      truth: recordings/out/sim-truth.json
+    wait_ready: false
+    on_exit: shutdown

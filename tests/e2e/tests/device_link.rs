@@ -1,0 +1,273 @@
+//! The device link end to end over a pseudo-terminal: the simulated sensor unit (firmware
+//! protocol, 238 Hz, clock error, Bluetooth bursts, stalls, corrupted bytes, disconnects) →
+//! serial bridge → recorder; checked against the simulator's truth.
+//!
+//! Set GAIT_LONG_TESTS=1 for the full 10-minute run (CI does); otherwise 45 s.
+use std::collections::{BTreeMap, BTreeSet};
+use std::path::Path;
+use std::process::{Command, Stdio};
+use std::time::Duration;
+
+use gait_e2e::*;
+use gait_schemas::Stamped;
+use gait_schemas::v1::{ImuFlag, ImuRaw, NodeStatus};
+use prost::Message;
+
+struct Run {
+    truth: serde_json::Value,
+    imu: Vec<ImuRaw>,
+    bridge_status: NodeStatus,
+}
+
+fn run_link(dir: &Path, sim_args: &[&str], bridge_params: &str, seconds: f64) -> Run {
+    let tty = dir.join("tty");
+    let truth_path = dir.join("truth.json");
+    let recording = dir.join("link.mcap");
+    let sim = Command::new(bin("gait"))
+        .args(["sim", "--pty"])
+        .arg(&tty)
+        .args(["--duration", &seconds.to_string(), "--truth"])
+        .arg(&truth_path)
+        .args(sim_args)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let launch = write_launch(
+        dir,
+        free_port(),
+        &format!(
+            "  - id: recorder\n    bin: gait-recorder\n    params: {{ output: '{}' }}\n  - id: serial-bridge\n    bin: gait-serial-bridge\n    params: {{ port: '{}', max-retry-s: 0.2{bridge_params} }}\n",
+            recording.display(),
+            tty.display()
+        ),
+    );
+    let launcher = Command::new(bin("gait"))
+        .args(["launch", &launch.to_string_lossy()])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let sim_out = sim.wait_with_output().unwrap();
+    assert!(
+        sim_out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&sim_out.stderr)
+    );
+    std::thread::sleep(Duration::from_secs(2));
+    nix::sys::signal::kill(
+        nix::unistd::Pid::from_raw(launcher.id() as i32),
+        nix::sys::signal::Signal::SIGINT,
+    )
+    .unwrap();
+    let out = launcher.wait_with_output().unwrap();
+    assert!(out.status.success(), "{}", text(&out));
+
+    let truth: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(&truth_path).unwrap()).unwrap();
+    let rec = gait_recorder::Recording::open(&recording).unwrap();
+    let mut imu = Vec::new();
+    let mut bridge_status = NodeStatus::default();
+    for m in rec.messages().unwrap() {
+        let m = m.unwrap();
+        match m.topic.as_str() {
+            "gait/lb01/imu/raw" => imu.push(ImuRaw::decode(m.data.as_slice()).unwrap()),
+            "gait/lb01/status/serial-bridge" => {
+                bridge_status = NodeStatus::decode(m.data.as_slice()).unwrap()
+            }
+            _ => {}
+        }
+    }
+    Run {
+        truth,
+        imu,
+        bridge_status,
+    }
+}
+
+fn list(v: &serde_json::Value) -> BTreeSet<u64> {
+    v.as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_u64().unwrap())
+        .collect()
+}
+
+#[test]
+fn faulty_bluetooth_link_loses_only_what_it_must_and_counts_it() {
+    let long = std::env::var_os("GAIT_LONG_TESTS").is_some();
+    let (seconds, disconnect_every) = if long { (600.0, "150") } else { (45.0, "13") };
+    let dir = tempfile::tempdir().unwrap();
+    let run = run_link(
+        dir.path(),
+        &[
+            "--corrupt",
+            "0.001",
+            "--disconnect-every",
+            disconnect_every,
+            "--disconnect-ms",
+            "1500",
+            "--stall-every",
+            "7",
+            "--stall-ms",
+            "300",
+            "--clock-ppm",
+            "60",
+            "--seed",
+            "7",
+        ],
+        "",
+        seconds,
+    );
+    let t = &run.truth;
+    assert_eq!(t["disconnects"].as_u64(), Some(3));
+    let first = t["first_streamed"].as_u64().unwrap();
+    let last = t["last_streamed"].as_u64().unwrap();
+    let not_sent = list(&t["not_sent"]);
+    let damaged = list(&t["damaged"]);
+    let intact: BTreeSet<u64> = (first..=last)
+        .filter(|k| !not_sent.contains(k) && !damaged.contains(k))
+        .collect();
+
+    let mut published: BTreeMap<u64, u32> = BTreeMap::new();
+    for m in &run.imu {
+        *published.entry(m.device_counter_unwrapped).or_default() += 1;
+    }
+    let duplicates: Vec<_> = published.iter().filter(|(_, n)| **n > 1).collect();
+    assert!(duplicates.is_empty(), "published twice: {duplicates:?}");
+    let missing: Vec<_> = intact
+        .iter()
+        .filter(|k| !published.contains_key(k))
+        .take(10)
+        .collect();
+    assert!(
+        missing.is_empty(),
+        "intact samples not published: {missing:?} (of {})",
+        intact.len()
+    );
+    let wrong: Vec<_> = published
+        .keys()
+        .filter(|k| !intact.contains(k))
+        .take(10)
+        .collect();
+    assert!(
+        wrong.is_empty(),
+        "damaged or unsent samples published: {wrong:?}"
+    );
+
+    // Every sample that did not arrive is counted in the bridge's status.
+    let first_published = *published.keys().next().unwrap();
+    let last_published = *published.keys().last().unwrap();
+    let expected_lost = (last_published - first_published + 1) - published.len() as u64;
+    assert_eq!(
+        run.bridge_status.counters["lost_samples"] as u64,
+        expected_lost
+    );
+    assert_eq!(run.bridge_status.sequence_gaps, expected_lost);
+    assert!(run.bridge_status.counters["crc_errors"] > 0.0);
+    // Three disconnects, and the end of the simulator.
+    assert_eq!(run.bridge_status.counters["reconnects"] as u64, 4);
+
+    // Sample times: within 1 ms of the simulator's clock, never the bursty receive time.
+    let t0 = t["t0_unix_ns"].as_u64().unwrap() as f64;
+    let fs = t["fs_hz"].as_f64().unwrap();
+    let mut worst = 0f64;
+    let mut worst_rx = 0f64;
+    for m in &run.imu {
+        let truth = t0 + m.device_counter_unwrapped as f64 * 1e9 / fs;
+        worst = worst.max((m.stamp_ns().unwrap() as f64 - truth).abs());
+        let rx = gait_schemas::time::ns_from_timestamp(m.host_receive_time.as_ref().unwrap())
+            .unwrap() as f64;
+        worst_rx = worst_rx.max(rx - truth);
+    }
+    eprintln!(
+        "{} intact of {} streamed; {} lost counted; worst stamp error {:.3} ms (receive times up to {:.1} ms late); drift estimate {:.1} ppm",
+        intact.len(),
+        last - first + 1,
+        expected_lost,
+        worst / 1e6,
+        worst_rx / 1e6,
+        run.bridge_status.counters["clock_drift_ppm"]
+    );
+    assert!(worst < 1e6, "worst stamp error {:.3} ms", worst / 1e6);
+    assert!(
+        worst_rx > 20e6,
+        "the link was bursty (else this test proves nothing)"
+    );
+    let gaps = run
+        .imu
+        .iter()
+        .filter(|m| m.flags & ImuFlag::GapBefore as u32 != 0)
+        .count();
+    assert!(gaps > 0);
+}
+
+#[test]
+fn legacy_frames_are_bridged_and_flagged() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = run_link(
+        dir.path(),
+        &["--legacy", "--source", "still", "--clock-ppm", "0"],
+        ", legacy: true",
+        8.0,
+    );
+    let t = &run.truth;
+    let streamed = t["last_streamed"].as_u64().unwrap() - t["first_streamed"].as_u64().unwrap() + 1;
+    assert!(
+        run.imu.len() as u64 >= streamed - 2 && run.imu.len() as u64 <= streamed,
+        "{} of {streamed}",
+        run.imu.len()
+    );
+    assert!(
+        run.imu
+            .iter()
+            .all(|m| m.flags & ImuFlag::LegacyFrame as u32 != 0)
+    );
+    // Still, z up, ±8 g: about 1 g on z.
+    let z = run.imu[100].acc_z as f64 * run.imu[100].acc_mps2_per_count;
+    assert!((z - 9.81).abs() < 0.2, "{z}");
+}
+
+#[test]
+fn the_bridge_waits_for_a_device_that_is_not_there_yet() {
+    let dir = tempfile::tempdir().unwrap();
+    let tty = dir.path().join("late-tty");
+    let recording = dir.path().join("late.mcap");
+    let launch = write_launch(
+        dir.path(),
+        free_port(),
+        &format!(
+            "  - id: recorder\n    bin: gait-recorder\n    params: {{ output: '{}' }}\n  - id: serial-bridge\n    bin: gait-serial-bridge\n    params: {{ port: '{}', max-retry-s: 0.2 }}\n",
+            recording.display(),
+            tty.display()
+        ),
+    );
+    let launcher = Command::new(bin("gait"))
+        .args(["launch", &launch.to_string_lossy()])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_secs(3));
+    let sim = Command::new(bin("gait"))
+        .args(["sim", "--pty"])
+        .arg(&tty)
+        .args(["--duration", "5", "--source", "still"])
+        .output()
+        .unwrap();
+    assert!(sim.status.success(), "{}", text(&sim));
+    std::thread::sleep(Duration::from_secs(1));
+    nix::sys::signal::kill(
+        nix::unistd::Pid::from_raw(launcher.id() as i32),
+        nix::sys::signal::Signal::SIGINT,
+    )
+    .unwrap();
+    let out = launcher.wait_with_output().unwrap();
+    assert!(
+        text(&out).contains("retrying until it is"),
+        "{}",
+        text(&out)
+    );
+    let n = on_topic(&read_independently(&recording), "gait/lb01/imu/raw").len();
+    assert!(n > 238 * 3, "{n} samples");
+}
