@@ -271,3 +271,67 @@ fn the_bridge_waits_for_a_device_that_is_not_there_yet() {
     let n = on_topic(&read_independently(&recording), "gait/lb01/imu/raw").len();
     assert!(n > 238 * 3, "{n} samples");
 }
+
+#[test]
+fn tcp_link_with_a_csv_source_in_sensor_counts() {
+    let dir = tempfile::tempdir().unwrap();
+    let port = free_port();
+    let recording = dir.path().join("tcp.mcap");
+    let sim = Command::new(bin("gait"))
+        .args([
+            "sim",
+            "--tcp",
+            &format!("127.0.0.1:{port}"),
+            "--duration",
+            "6",
+            "--burst-ms",
+            "0",
+        ])
+        .arg("--source")
+        .arg(format!(
+            "csv:{}",
+            repo().join("recordings/lab-walk.imu.csv").display()
+        ))
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let launch = write_launch(
+        dir.path(),
+        free_port(),
+        &format!(
+            "  - id: recorder\n    bin: gait-recorder\n    params: {{ output: '{}' }}\n  - id: serial-bridge\n    bin: gait-serial-bridge\n    params: {{ port: 'tcp://127.0.0.1:{port}', max-retry-s: 0.2 }}\n",
+            recording.display()
+        ),
+    );
+    let launcher = Command::new(bin("gait"))
+        .args(["launch", &launch.to_string_lossy()])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let sim_out = sim.wait_with_output().unwrap();
+    assert!(sim_out.status.success());
+    std::thread::sleep(Duration::from_secs(1));
+    nix::sys::signal::kill(
+        nix::unistd::Pid::from_raw(launcher.id() as i32),
+        nix::sys::signal::Signal::SIGINT,
+    )
+    .unwrap();
+    let out = launcher.wait_with_output().unwrap();
+    assert!(out.status.success(), "{}", text(&out));
+    let messages = read_independently(&recording);
+    let imu: Vec<ImuRaw> = on_topic(&messages, "gait/lb01/imu/raw")
+        .iter()
+        .map(|m| ImuRaw::decode(m.data.as_slice()).unwrap())
+        .collect();
+    assert!(imu.len() > 238 * 3, "{}", imu.len());
+    // The lab walk has x up: about +1 g on x on average, in ±8 g counts.
+    let mean_x: f64 = imu
+        .iter()
+        .map(|m| m.acc_x as f64 * m.acc_mps2_per_count)
+        .sum::<f64>()
+        / imu.len() as f64;
+    assert!((mean_x - 9.81).abs() < 0.6, "{mean_x}");
+    assert!(!on_topic(&messages, "gait/lb01/device").is_empty());
+}
