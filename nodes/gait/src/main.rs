@@ -32,6 +32,8 @@ enum Command {
     Bridge(gait_serial_bridge::node::BridgeArgs),
     /// A simulated sensor unit on a pseudo-terminal or TCP (firmware protocol, known truth, link faults)
     Sim(gait_sensor_sim::SimArgs),
+    /// Allan deviation of a unit at rest: noise terms per axis, plot, and the filter's noise model
+    Noise(gait_calibrator::noise::NoiseArgs),
     /// Rewrite a killed recorder's .mcap.part (or a damaged file) into a complete recording
     Recover {
         /// The unfinished file (e.g. recordings/20260101-100000_lb01.mcap.part)
@@ -92,6 +94,20 @@ async fn run(cli: Cli) -> anyhow::Result<()> {
             Ok(())
         }
         Command::Info(args) => info::run(&args),
+        Command::Noise(args) => {
+            let terms =
+                tokio::task::spawn_blocking(move || gait_calibrator::noise::run(&args)).await??;
+            for (axis, t) in terms {
+                let f = |v: Option<f64>| v.map_or("—".to_owned(), |v| format!("{v:.3e}"));
+                eprintln!(
+                    "{axis:<12} random walk {:>10}  bias instability {:>10}  rate random walk {:>10}",
+                    f(t.random_walk),
+                    f(t.bias_instability),
+                    f(t.rate_random_walk)
+                );
+            }
+            Ok(())
+        }
         Command::Bridge(args) => gait_serial_bridge::node::run(args).await,
         Command::Sim(args) => {
             tokio::task::spawn_blocking(move || gait_sensor_sim::run(&args).map(|_| ())).await?

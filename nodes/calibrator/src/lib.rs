@@ -1,0 +1,5 @@
+//! The sensor model: noise characterisation by the Allan variance ([`allan`], [`noise`] =
+//! `gait noise`), and (to come) static detection, in-field calibration and the calibrator node.
+pub mod allan;
+pub mod noise;
+pub mod plot;

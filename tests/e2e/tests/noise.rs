@@ -1,0 +1,88 @@
+//! `gait noise` end to end: Stable32 reference data through the IMU CSV path.
+use gait_e2e::*;
+
+#[test]
+fn phase_dat_through_an_imu_csv_matches_stable32() {
+    let reference = repo().join("nodes/calibrator/tests/data/allan-reference");
+    let phase: Vec<f64> = std::fs::read_to_string(reference.join("PHASE.DAT"))
+        .unwrap()
+        .lines()
+        .filter(|l| !l.starts_with('#') && !l.trim().is_empty())
+        .map(|l| l.trim().parse().unwrap())
+        .collect();
+    // PHASE.DAT is phase at τ0 = 1 s: its first difference is the 1 Hz rate a gyroscope gives.
+    let dir = tempfile::tempdir().unwrap();
+    let csv = dir.path().join("phase.imu.csv");
+    let mut rows_text =
+        String::from("t_s,acc_x_mps2,acc_y_mps2,acc_z_mps2,gyr_x_rads,gyr_y_rads,gyr_z_rads\n");
+    for (i, w) in phase.windows(2).enumerate() {
+        rows_text.push_str(&format!("{i},0,0,9.81,{:?},0,0\n", w[1] - w[0]));
+    }
+    std::fs::write(&csv, rows_text).unwrap();
+    let json = dir.path().join("noise.json");
+    let svg = dir.path().join("noise.svg");
+    let model = dir.path().join("model.json");
+    let out = gait(&[
+        "noise",
+        &csv.to_string_lossy(),
+        "--json",
+        &json.to_string_lossy(),
+        "--plot",
+        &svg.to_string_lossy(),
+        "--model",
+        &model.to_string_lossy(),
+        "--taus",
+        "octave",
+    ]);
+    assert!(out.status.success(), "{}", text(&out));
+    let report: serde_json::Value = serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
+    assert_eq!(report["sampling_rate_hz"], 1.0);
+    let axis = &report["axes"]["gyr_x_rads"];
+    let table = std::fs::read_to_string(reference.join("phase_dat_oadev_octave.txt")).unwrap();
+    let rows: Vec<(f64, f64)> = table
+        .lines()
+        .filter(|l| !l.trim_start().starts_with('#') && !l.trim().is_empty())
+        .map(|l| {
+            let f: Vec<f64> = l.split_whitespace().map(|x| x.parse().unwrap()).collect();
+            (f[1], f[5])
+        })
+        .collect();
+    for (tau, sigma) in rows {
+        let i = axis["tau_s"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .position(|t| t.as_f64() == Some(tau))
+            .unwrap();
+        let ours = axis["oadev"][i].as_f64().unwrap();
+        assert!(
+            ((ours - sigma) / sigma).abs() < 1e-4,
+            "tau {tau}: {ours} vs {sigma}"
+        );
+    }
+    assert!(std::fs::read_to_string(&svg).unwrap().starts_with("<svg"));
+    let model: serde_json::Value = serde_json::from_slice(&std::fs::read(&model).unwrap()).unwrap();
+    assert_eq!(model["format"], "gait-noise-model/1");
+}
+
+#[test]
+fn noise_refuses_records_it_cannot_characterise() {
+    let dir = tempfile::tempdir().unwrap();
+    let csv = dir.path().join("short.imu.csv");
+    std::fs::write(
+        &csv,
+        "t_s,acc_x_mps2,acc_y_mps2,acc_z_mps2,gyr_x_rads,gyr_y_rads,gyr_z_rads\n0,0,0,9.8,0,0,0\n",
+    )
+    .unwrap();
+    let json = dir.path().join("n.json");
+    assert_clean_failure(
+        &gait(&[
+            "noise",
+            &csv.to_string_lossy(),
+            "--json",
+            &json.to_string_lossy(),
+        ]),
+        "fewer than 3 samples",
+    );
+    assert!(!json.exists());
+}
