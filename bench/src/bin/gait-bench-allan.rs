@@ -44,11 +44,17 @@ fn main() -> anyhow::Result<()> {
     for set in [TauSet::Octave, TauSet::Decade] {
         let t = Instant::now();
         let curve = allan::oadev(&data, cli.fs, set);
-        println!("gait noise core, one axis, {set:?}: {} taus in {:.2} s", curve.len(), t.elapsed().as_secs_f64());
+        println!(
+            "gait noise core, one axis, {set:?}: {} taus in {:.2} s",
+            curve.len(),
+            t.elapsed().as_secs_f64()
+        );
     }
     let t = Instant::now();
     std::thread::scope(|scope| {
-        let handles: Vec<_> = (0..6).map(|_| scope.spawn(|| allan::oadev(&data, cli.fs, TauSet::Decade))).collect();
+        let handles: Vec<_> = (0..6)
+            .map(|_| scope.spawn(|| allan::oadev(&data, cli.fs, TauSet::Decade)))
+            .collect();
         for h in handles {
             let _ = h.join();
         }
@@ -77,17 +83,30 @@ print(el)
 for a, b in zip(taus, dev):
     print(a, b)
 "#;
-    match std::process::Command::new(&cli.python).args(["-c", script]).arg(&raw).arg(cli.fs.to_string()).output() {
+    match std::process::Command::new(&cli.python)
+        .args(["-c", script])
+        .arg(&raw)
+        .arg(cli.fs.to_string())
+        .output()
+    {
         Ok(out) if out.status.success() => {
             let text = String::from_utf8_lossy(&out.stdout);
             let mut lines = text.lines();
-            let peer_s: f64 = lines.next().and_then(|l| l.trim().parse().ok()).unwrap_or(f64::NAN);
+            let peer_s: f64 = lines
+                .next()
+                .and_then(|l| l.trim().parse().ok())
+                .unwrap_or(f64::NAN);
             let mut worst = 0f64;
             let mut compared = 0;
             for line in lines {
-                let v: Vec<f64> = line.split_whitespace().filter_map(|x| x.parse().ok()).collect();
+                let v: Vec<f64> = line
+                    .split_whitespace()
+                    .filter_map(|x| x.parse().ok())
+                    .collect();
                 if let [tau, dev] = v[..]
-                    && let Some(p) = ours.iter().find(|p| (p.tau_s - tau).abs() < 1e-9 * tau.max(1.0))
+                    && let Some(p) = ours
+                        .iter()
+                        .find(|p| (p.tau_s - tau).abs() < 1e-9 * tau.max(1.0))
                 {
                     worst = worst.max(((p.deviation - dev) / dev).abs());
                     compared += 1;

@@ -3,3 +3,4 @@
 pub mod allan;
 pub mod noise;
 pub mod plot;
+pub mod static_detect;
