@@ -72,16 +72,16 @@ impl StaticDetector {
     pub fn push(&mut self, acc: [f64; 3], gyr: [f64; 3]) -> Option<(u64, bool, f64)> {
         let x = [acc[0], acc[1], acc[2], gyr[0], gyr[1], gyr[2]];
         self.buffer.push_back(x);
-        for k in 0..6 {
-            self.sum[k] += x[k];
-            self.sum_sq[k] += x[k] * x[k];
+        for ((sum, sq), v) in self.sum.iter_mut().zip(&mut self.sum_sq).zip(x) {
+            *sum += v;
+            *sq += v * v;
         }
         if self.buffer.len() > self.window
             && let Some(old) = self.buffer.pop_front()
         {
-            for k in 0..6 {
-                self.sum[k] -= old[k];
-                self.sum_sq[k] -= old[k] * old[k];
+            for ((sum, sq), v) in self.sum.iter_mut().zip(&mut self.sum_sq).zip(old) {
+                *sum -= v;
+                *sq -= v * v;
             }
         }
         self.index += 1;
@@ -89,13 +89,14 @@ impl StaticDetector {
             return None;
         }
         let n = self.window as f64;
-        let mut ratio = 0.0;
-        for k in 0..6 {
-            let mean = self.sum[k] / n;
-            let var = (self.sum_sq[k] / n - mean * mean).max(0.0) * n / (n - 1.0);
-            ratio += var / self.rest[k];
-        }
-        let ratio = ratio / 6.0;
+        let ratio = (0..6)
+            .map(|k| {
+                let mean = self.sum[k] / n;
+                let var = (self.sum_sq[k] / n - mean * mean).max(0.0) * n / (n - 1.0);
+                var / self.rest[k]
+            })
+            .sum::<f64>()
+            / 6.0;
         let rate = (0..3)
             .map(|k| (self.sum[3 + k] / n).powi(2))
             .sum::<f64>()
