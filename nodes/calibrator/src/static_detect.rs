@@ -279,7 +279,8 @@ mod tests {
             );
             return;
         };
-        let mut parts: Vec<(String, Vec<[f64; 3]>, Vec<[f64; 3]>)> = Vec::new();
+        type Part = (String, Vec<[f64; 3]>, Vec<[f64; 3]>);
+        let mut parts: Vec<Part> = Vec::new();
         for line in text.lines().skip(1) {
             let f: Vec<&str> = line.split(',').collect();
             let v: Vec<f64> = f[2..8].iter().map(|x| x.parse().unwrap()).collect();
