@@ -131,7 +131,8 @@ pub struct NoiseTerms {
 /// variance), so each term is read where it dominates and corrected for the others, instead of
 /// from a single point where the slopes blend. Points beyond a tenth of the record (fewer than
 /// ten independent clusters) are left out; weights follow the estimate's confidence
-/// (clusters / σ⁴). A term the data do not support (fitted ≤ 0) is `None`, never a guess.
+/// (clusters / σ⁴). A term the data do not support (fitted ≤ 0, or under a quarter of the
+/// fitted variance at every τ) is `None`, never a guess.
 pub fn noise_terms(curve: &[AllanPoint]) -> NoiseTerms {
     let record_s = curve
         .iter()
@@ -168,7 +169,19 @@ pub fn noise_terms(curve: &[AllanPoint]) -> NoiseTerms {
             best = Some((cost, coef));
         }
     }
-    let coef = best.map(|b| b.1).unwrap_or([0.0; 3]);
+    let mut coef = best.map(|b| b.1).unwrap_or([0.0; 3]);
+    // A term is only reported where the data show it: it must make up at least a quarter of
+    // the fitted variance somewhere in the range read (else it is fitted noise).
+    for k in 0..3 {
+        let shows = points.iter().any(|p| {
+            let b = basis(p.tau_s);
+            let total: f64 = b.iter().zip(&coef).map(|(b, c)| b * c).sum();
+            total > 0.0 && b[k] * coef[k] >= 0.25 * total
+        });
+        if !shows {
+            coef[k] = 0.0;
+        }
+    }
     let positive = |v: f64| (v > 0.0).then_some(v);
     NoiseTerms {
         random_walk: positive(coef[0]).map(f64::sqrt),

@@ -8,11 +8,18 @@ use crate::allan::AllanPoint;
 use crate::noise::Series;
 
 pub fn allan_svg(path: &Path, series: &[Series], curves: &[Vec<AllanPoint>]) -> anyhow::Result<()> {
+    let drawable = |c: &Vec<AllanPoint>| c.iter().any(|p| p.deviation > 0.0);
     let units: Vec<&str> = {
-        let mut u: Vec<&str> = series.iter().map(|s| s.unit).collect();
+        let mut u: Vec<&str> = series
+            .iter()
+            .zip(curves)
+            .filter(|(_, c)| drawable(c))
+            .map(|(s, _)| s.unit)
+            .collect();
         u.dedup();
         u
     };
+    anyhow::ensure!(!units.is_empty(), "nothing to plot: every axis is constant");
     let root = SVGBackend::new(path, (900, 420 * units.len() as u32)).into_drawing_area();
     root.fill(&WHITE).context("plot")?;
     let panels = root.split_evenly((units.len(), 1));
@@ -47,6 +54,8 @@ pub fn allan_svg(path: &Path, series: &[Series], curves: &[Vec<AllanPoint>]) -> 
         chart
             .configure_mesh()
             .x_desc("tau (s)")
+            .x_label_formatter(&|v| format!("{v}"))
+            .y_label_formatter(&|v| format!("{v:.1e}"))
             .y_desc(format!("sigma ({unit})"))
             .draw()
             .context("plot")?;
