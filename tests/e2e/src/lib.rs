@@ -175,3 +175,12 @@ pub fn only_recording(dir: &Path) -> PathBuf {
     );
     found[0].clone()
 }
+
+/// Sends SIGINT (Ctrl-C) to a child process, e.g. a launcher, so it stops its graph in order.
+pub fn interrupt(child: &std::process::Child) {
+    nix::sys::signal::kill(
+        nix::unistd::Pid::from_raw(child.id() as i32),
+        nix::sys::signal::Signal::SIGINT,
+    )
+    .expect("sending SIGINT");
+}

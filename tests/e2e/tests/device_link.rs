@@ -55,11 +55,7 @@ fn run_link(dir: &Path, sim_args: &[&str], bridge_params: &str, seconds: f64) ->
         String::from_utf8_lossy(&sim_out.stderr)
     );
     std::thread::sleep(Duration::from_secs(2));
-    nix::sys::signal::kill(
-        nix::unistd::Pid::from_raw(launcher.id() as i32),
-        nix::sys::signal::Signal::SIGINT,
-    )
-    .unwrap();
+    interrupt(&launcher);
     let out = launcher.wait_with_output().unwrap();
     assert!(out.status.success(), "{}", text(&out));
 
@@ -257,11 +253,7 @@ fn the_bridge_waits_for_a_device_that_is_not_there_yet() {
         .unwrap();
     assert!(sim.status.success(), "{}", text(&sim));
     std::thread::sleep(Duration::from_secs(1));
-    nix::sys::signal::kill(
-        nix::unistd::Pid::from_raw(launcher.id() as i32),
-        nix::sys::signal::Signal::SIGINT,
-    )
-    .unwrap();
+    interrupt(&launcher);
     let out = launcher.wait_with_output().unwrap();
     assert!(
         text(&out).contains("retrying until it is"),
@@ -313,11 +305,7 @@ fn tcp_link_with_a_csv_source_in_sensor_counts() {
     let sim_out = sim.wait_with_output().unwrap();
     assert!(sim_out.status.success());
     std::thread::sleep(Duration::from_secs(1));
-    nix::sys::signal::kill(
-        nix::unistd::Pid::from_raw(launcher.id() as i32),
-        nix::sys::signal::Signal::SIGINT,
-    )
-    .unwrap();
+    interrupt(&launcher);
     let out = launcher.wait_with_output().unwrap();
     assert!(out.status.success(), "{}", text(&out));
     let messages = read_independently(&recording);

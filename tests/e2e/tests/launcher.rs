@@ -24,11 +24,7 @@ fn ctrl_c_stops_the_nodes_in_reverse_order_and_the_recording_is_finished() {
         .spawn()
         .unwrap();
     std::thread::sleep(Duration::from_secs(4));
-    nix::sys::signal::kill(
-        nix::unistd::Pid::from_raw(child.id() as i32),
-        nix::sys::signal::Signal::SIGINT,
-    )
-    .unwrap();
+    interrupt(&child);
     let output = child.wait_with_output().unwrap();
     let log = text(&output);
     assert!(output.status.success(), "{log}");

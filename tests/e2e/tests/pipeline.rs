@@ -222,10 +222,7 @@ fn killed_recorder_leaves_everything_up_to_its_last_flush() {
         .as_nanos() as u64;
     recorder.kill().unwrap(); // SIGKILL
     recorder.wait().unwrap();
-    let _ = nix::sys::signal::kill(
-        nix::unistd::Pid::from_raw(launcher.id() as i32),
-        nix::sys::signal::Signal::SIGINT,
-    );
+    interrupt(&launcher);
     launcher.wait().unwrap();
 
     assert!(
