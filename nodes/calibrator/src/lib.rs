@@ -1,6 +1,13 @@
 //! The sensor model: noise characterisation by the Allan variance ([`allan`], [`noise`] =
-//! `gait noise`), and (to come) static detection, in-field calibration and the calibrator node.
+//! `gait noise`), static detection ([`static_detect`]), the in-field calibration fits
+//! ([`fong`], [`calibrate`] = `gait calibrate`) and a synthetic calibration session with known
+//! errors ([`session`]). The calibrator node (ImuRaw → ImuCalibrated) is still to come.
+
+// Axis loops index several 3-vectors and matrices at once; iterators would hide the maths.
+#![allow(clippy::needless_range_loop)]
+
 pub mod allan;
+pub mod calibrate;
 pub mod fong;
 pub mod noise;
 pub mod plot;

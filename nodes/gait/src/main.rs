@@ -34,6 +34,8 @@ enum Command {
     Sim(gait_sensor_sim::SimArgs),
     /// Allan deviation of a unit at rest: noise terms per axis, plot, and the filter's noise model
     Noise(gait_calibrator::noise::NoiseArgs),
+    /// In-field calibration from a move-and-hold session: accelerometer and gyroscope fits, verdict, calibration file
+    Calibrate(gait_calibrator::calibrate::CalibrateArgs),
     /// Rewrite a killed recorder's .mcap.part (or a damaged file) into a complete recording
     Recover {
         /// The unfinished file (e.g. recordings/20260101-100000_lb01.mcap.part)
@@ -105,6 +107,21 @@ async fn run(cli: Cli) -> anyhow::Result<()> {
                     f(t.bias_instability),
                     f(t.rate_random_walk)
                 );
+            }
+            Ok(())
+        }
+        Command::Calibrate(args) => {
+            let file = tokio::task::spawn_blocking(move || gait_calibrator::calibrate::run(&args))
+                .await??;
+            eprintln!(
+                "calibration ok: {} poses (spread {:.2}); accelerometer residual {:.4} m/s², gyroscope residual {:.4}",
+                file.poses,
+                file.pose_spread,
+                file.accelerometer.residual_rms,
+                file.gyroscope.residual_rms
+            );
+            for w in &file.warnings {
+                eprintln!("warning: {w}");
             }
             Ok(())
         }
