@@ -8,7 +8,9 @@
 
 pub mod allan;
 pub mod calibrate;
+pub mod core;
 pub mod fong;
+pub mod node;
 pub mod noise;
 pub mod plot;
 pub mod session;

@@ -34,6 +34,8 @@ enum Command {
     Sim(gait_sensor_sim::SimArgs),
     /// Allan deviation of a unit at rest: noise terms per axis, plot, and the filter's noise model
     Noise(gait_calibrator::noise::NoiseArgs),
+    /// The calibrator node: gait/<device>/imu/raw -> imu/calibrated (calibration file, axis mapping)
+    Calibrator(gait_calibrator::node::CalibratorArgs),
     /// In-field calibration from a move-and-hold session: accelerometer and gyroscope fits, verdict, calibration file
     Calibrate(gait_calibrator::calibrate::CalibrateArgs),
     /// Rewrite a killed recorder's .mcap.part (or a damaged file) into a complete recording
@@ -110,6 +112,7 @@ async fn run(cli: Cli) -> anyhow::Result<()> {
             }
             Ok(())
         }
+        Command::Calibrator(args) => gait_calibrator::node::run(args).await,
         Command::Calibrate(args) => {
             let file = tokio::task::spawn_blocking(move || gait_calibrator::calibrate::run(&args))
                 .await??;

@@ -97,3 +97,71 @@ fn too_few_poses_are_rejected_with_what_to_do() {
     );
     assert!(!out.exists());
 }
+
+#[test]
+fn the_calibrator_node_turns_raw_counts_into_calibrated_body_axes() {
+    use gait_schemas::v1::ImuCalibrated;
+    use prost::Message;
+    use std::process::{Command, Stdio};
+    let dir = tempfile::tempdir().unwrap();
+    let tty = dir.path().join("tty");
+    let recording = dir.path().join("cal.mcap");
+    // A unit lying still, z up; mounted so that its z points forward and x up.
+    let cal = dir.path().join("unit.json");
+    std::fs::write(
+        &cal,
+        r#"{"accelerometer":{"matrix":[[1,0,0],[0,1,0],[0,0,1]],"bias":[0,0,0.2]},"gyroscope":{"matrix":[[1,0,0],[0,1,0],[0,0,1]],"bias":[0,0,0]}}"#,
+    )
+    .unwrap();
+    let launch = write_launch(
+        dir.path(),
+        free_port(),
+        &format!(
+            "  - id: recorder\n    bin: gait-recorder\n    params: {{ output: '{}' }}\n  - id: calibrator\n    bin: gait-calibrator\n    params: {{ calibration: '{}', axes: 'x=up,y=right,z=forward' }}\n  - id: serial-bridge\n    bin: gait-serial-bridge\n    params: {{ port: '{}', max-retry-s: 0.2 }}\n",
+            recording.display(),
+            cal.display(),
+            tty.display()
+        ),
+    );
+    let launcher = Command::new(bin("gait"))
+        .args(["launch", &launch.to_string_lossy()])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let sim = Command::new(bin("gait"))
+        .args(["sim", "--pty"])
+        .arg(&tty)
+        .args(["--duration", "6", "--source", "still"])
+        .output()
+        .unwrap();
+    assert!(sim.status.success(), "{}", text(&sim));
+    std::thread::sleep(std::time::Duration::from_secs(1));
+    interrupt(&launcher);
+    let out = launcher.wait_with_output().unwrap();
+    assert!(out.status.success(), "{}", text(&out));
+    let messages = read_independently(&recording);
+    let calibrated: Vec<ImuCalibrated> = on_topic(&messages, "gait/lb01/imu/calibrated")
+        .iter()
+        .map(|m| ImuCalibrated::decode(m.data.as_slice()).unwrap())
+        .collect();
+    let raw = on_topic(&messages, "gait/lb01/imu/raw").len();
+    assert!(
+        calibrated.len() > 238 * 3 && calibrated.len() == raw,
+        "{} calibrated of {raw}",
+        calibrated.len()
+    );
+    // Gravity on the sensor's z (forward here) minus the 0.2 m/s² bias: body x = 9.61.
+    let mean_x = calibrated
+        .iter()
+        .map(|m| m.acc_mps2.unwrap().x)
+        .sum::<f64>()
+        / calibrated.len() as f64;
+    assert!((mean_x - 9.6).abs() < 0.1, "{mean_x}");
+    assert!(
+        calibrated
+            .iter()
+            .all(|m| m.header.as_ref().unwrap().frame_id == "pelvis")
+    );
+    assert!(!on_topic(&messages, "gait/lb01/calibration").is_empty());
+}
