@@ -31,7 +31,7 @@ pub struct SimArgs {
     /// Serve on TCP, e.g. 127.0.0.1:7600
     #[arg(long)]
     pub tcp: Option<String>,
-    /// Signal: still, walk, or csv:FILE (an IMU CSV, resampled and looped)
+    /// Signal: still, walk, calibration (a move-and-hold session with known sensor errors), or csv:FILE (an IMU CSV, resampled and looped)
     #[arg(long, default_value = "walk")]
     pub source: String,
     /// Stop after this many seconds (default: until Ctrl-C)
@@ -84,13 +84,16 @@ extern "C" fn on_signal(_: nix::libc::c_int) {
     STOP.store(true, Ordering::Relaxed);
 }
 
-fn source(spec: &str, seed: u64) -> anyhow::Result<Box<dyn Source>> {
+fn source(spec: &str, seed: u64, fs: f64) -> anyhow::Result<Box<dyn Source>> {
     Ok(match spec {
         "still" => Box::new(source::Still::new(seed)),
+        "calibration" => Box::new(source::Calibration::new(fs, seed)),
         "walk" => Box::new(source::Walk::new(seed)),
         other => match other.strip_prefix("csv:") {
             Some(path) => Box::new(source::CsvSource::open(std::path::Path::new(path))?),
-            None => anyhow::bail!("unknown --source `{other}`: use still, walk or csv:FILE"),
+            None => anyhow::bail!(
+                "unknown --source `{other}`: use still, walk, calibration or csv:FILE"
+            ),
         },
     })
 }
@@ -140,7 +143,11 @@ pub fn run(args: &SimArgs) -> anyhow::Result<Truth> {
         args.odr_hz > 0.0 && args.odr_hz <= 1000.0,
         "--odr-hz must be in (0, 1000]"
     );
-    let mut signal = source(&args.source, args.seed)?;
+    let mut signal = source(
+        &args.source,
+        args.seed,
+        args.odr_hz * (1.0 + args.clock_ppm * 1e-6),
+    )?;
     let endpoint = match (&args.pty, &args.tcp) {
         (Some(p), _) => Endpoint::Pty(p.clone()),
         (None, Some(a)) => Endpoint::Tcp(a.clone()),

@@ -207,3 +207,53 @@ impl Source for CsvSource {
             "duration_s": self.t[self.t.len() - 1] - self.t[0] })
     }
 }
+
+/// A move-and-hold calibration session (24 holds of 2.5 s, 1.5 s turns between them) of a unit
+/// with known misalignment, scale and bias errors, for checking `gait calibrate` end to end.
+/// The true errors are in `describe()`; after the last hold the unit stays still.
+pub struct Calibration {
+    session: gait_calibrator::session::Session,
+    errors: gait_calibrator::session::SensorErrors,
+}
+
+impl Calibration {
+    pub fn new(fs: f64, seed: u64) -> Self {
+        use gait_calibrator::fong::Triad;
+        // About 2° misalignment, 3–4 % scale, 0.05 g and 2 °/s bias: a typical uncalibrated MEMS unit.
+        let errors = gait_calibrator::session::SensorErrors {
+            acc: Triad {
+                matrix: [[1.03, -0.035, 0.02], [0.0, 0.97, -0.03], [0.0, 0.0, 1.04]],
+                bias: [0.45, -0.3, 0.5],
+            },
+            gyr: Triad {
+                matrix: [
+                    [0.97, -0.02, 0.03],
+                    [0.015, 1.03, -0.035],
+                    [-0.02, 0.025, 1.02],
+                ],
+                bias: [0.035, -0.02, 0.03],
+            },
+            acc_noise_mps2: 0.02,
+            gyr_noise_radps: 0.004,
+        };
+        let session = gait_calibrator::session::generate(&errors, 24, 2.5, 1.5, fs, seed);
+        Calibration { session, errors }
+    }
+}
+
+impl Source for Calibration {
+    fn sample(&mut self, k: u64, _t: f64) -> ([f64; 3], [f64; 3]) {
+        let i = (k as usize).min(self.session.acc.len() - 1);
+        (self.session.acc[i], self.session.gyr[i])
+    }
+    fn describe(&self) -> serde_json::Value {
+        serde_json::json!({
+            "kind": "calibration",
+            "model": "raw = inverse(matrix) * true + bias (the inverse of `gait calibrate`'s model)",
+            "accelerometer": { "matrix": self.errors.acc.matrix, "bias": self.errors.acc.bias },
+            "gyroscope": { "matrix": self.errors.gyr.matrix, "bias": self.errors.gyr.bias },
+            "holds": self.session.holds.len(),
+            "note": "sample k of the session is sample k since power-on; the session starts at counter 0",
+        })
+    }
+}

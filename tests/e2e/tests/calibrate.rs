@@ -165,3 +165,81 @@ fn the_calibrator_node_turns_raw_counts_into_calibrated_body_axes() {
     );
     assert!(!on_topic(&messages, "gait/lb01/calibration").is_empty());
 }
+
+/// The whole path: the simulated unit performs a calibration session with known errors, the
+/// bridge records its raw counts, `gait calibrate` recovers the errors from the recording.
+#[test]
+fn a_simulated_calibration_session_through_the_bridge_recovers_the_unit_errors() {
+    use std::process::{Command, Stdio};
+    let dir = tempfile::tempdir().unwrap();
+    let tty = dir.path().join("tty");
+    let recording = dir.path().join("session.mcap");
+    let truth_path = dir.path().join("truth.json");
+    let launch = write_launch(
+        dir.path(),
+        free_port(),
+        &format!(
+            "  - id: recorder\n    bin: gait-recorder\n    params: {{ output: '{}' }}\n  - id: serial-bridge\n    bin: gait-serial-bridge\n    params: {{ port: '{}', max-retry-s: 0.1 }}\n",
+            recording.display(),
+            tty.display()
+        ),
+    );
+    let launcher = Command::new(bin("gait"))
+        .args(["launch", &launch.to_string_lossy()])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_secs(1));
+    let sim = Command::new(bin("gait"))
+        .args(["sim", "--pty"])
+        .arg(&tty)
+        .args(["--duration", "98", "--source", "calibration", "--truth"])
+        .arg(&truth_path)
+        .output()
+        .unwrap();
+    assert!(sim.status.success(), "{}", text(&sim));
+    std::thread::sleep(std::time::Duration::from_secs(1));
+    interrupt(&launcher);
+    let out = launcher.wait_with_output().unwrap();
+    assert!(out.status.success(), "{}", text(&out));
+    let cal = dir.path().join("cal.json");
+    let r = gait(&[
+        "calibrate",
+        &recording.to_string_lossy(),
+        "-o",
+        &cal.to_string_lossy(),
+        "--min-poses",
+        "20",
+    ]);
+    assert!(r.status.success(), "{}", text(&r));
+    let cal: serde_json::Value = serde_json::from_slice(&std::fs::read(&cal).unwrap()).unwrap();
+    let truth: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(&truth_path).unwrap()).unwrap();
+    let (mut worst_m, mut worst_acc_b, mut worst_gyr_b) = (0f64, 0f64, 0f64);
+    for sensor in ["accelerometer", "gyroscope"] {
+        for i in 0..3 {
+            for j in 0..3 {
+                let d = cal[sensor]["matrix"][i][j].as_f64().unwrap()
+                    - truth["source"][sensor]["matrix"][i][j].as_f64().unwrap();
+                worst_m = worst_m.max(d.abs());
+            }
+            let d = (cal[sensor]["bias"][i].as_f64().unwrap()
+                - truth["source"][sensor]["bias"][i].as_f64().unwrap())
+            .abs();
+            if sensor == "accelerometer" {
+                worst_acc_b = worst_acc_b.max(d);
+            } else {
+                worst_gyr_b = worst_gyr_b.max(d);
+            }
+        }
+    }
+    eprintln!(
+        "through the bridge: matrix error {worst_m:.2e}, accelerometer bias {:.2} mg, gyroscope bias {:.4} °/s",
+        worst_acc_b / 9.80665 * 1e3,
+        worst_gyr_b.to_degrees()
+    );
+    assert!(worst_m < 0.0017, "{worst_m}");
+    assert!(worst_acc_b < 0.0196, "{worst_acc_b}");
+    assert!(worst_gyr_b < 0.05f64.to_radians(), "{worst_gyr_b}");
+}
