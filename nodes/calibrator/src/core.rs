@@ -19,11 +19,33 @@ pub struct CalibrationFile {
     pub gyroscope: TriadFile,
 }
 
+/// How the sensor sits on the body.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Mounting {
+    /// Sensor axes as they are (frame "imu").
+    SensorAxes,
+    /// A configured mapping such as `x=up,y=right,z=forward`.
+    Axes(AxisMap),
+    /// Estimated from the first standing period: gravity gives the vertical (the smallest
+    /// rotation that brings the measured gravity onto +z; heading is left as mounted).
+    EstimateVertical,
+}
+
+/// A standing period long enough to estimate the vertical, seconds.
+pub const STANDING_S: f64 = 2.0;
+/// Samples held while waiting for it; beyond this the oldest are dropped (and counted).
+pub const MAX_HELD: usize = 238 * 30;
+
 pub struct CalibratorCore {
     acc: Triad,
     gyr: Triad,
-    axes: Option<AxisMap>,
+    mounting: Mounting,
+    rotation: Option<nalgebra::Matrix3<f64>>,
     calibration_id: String,
+    held: std::collections::VecDeque<ImuRaw>,
+    standing: (usize, nalgebra::Vector3<f64>),
+    /// Samples dropped while no standing period had been found.
+    pub dropped: u64,
 }
 
 fn vector(v: [f64; 3]) -> Vector3 {
@@ -38,7 +60,7 @@ impl CalibratorCore {
     /// `calibration` None = SI conversion only (identity calibration).
     pub fn new(
         calibration: Option<&CalibrationFile>,
-        axes: Option<AxisMap>,
+        mounting: Mounting,
         calibration_id: &str,
     ) -> Self {
         let (acc, gyr) = match calibration {
@@ -57,12 +79,69 @@ impl CalibratorCore {
         CalibratorCore {
             acc,
             gyr,
-            axes,
+            mounting,
+            rotation: None,
             calibration_id: calibration_id.to_owned(),
+            held: Default::default(),
+            standing: (0, nalgebra::Vector3::zeros()),
+            dropped: 0,
         }
     }
 
-    pub fn push(&self, raw: &ImuRaw) -> ImuCalibrated {
+    /// The estimated sensor → body rotation (with `Mounting::EstimateVertical`), once known.
+    pub fn rotation(&self) -> Option<nalgebra::Matrix3<f64>> {
+        self.rotation
+    }
+
+    /// Adds a raw sample; returns the calibrated samples ready to publish (with
+    /// `EstimateVertical`, nothing until a standing period has fixed the vertical, then all
+    /// held samples at once).
+    pub fn push(&mut self, raw: &ImuRaw) -> Vec<ImuCalibrated> {
+        if self.mounting != Mounting::EstimateVertical || self.rotation.is_some() {
+            return vec![self.convert(raw)];
+        }
+        let si = |c: [i32; 3], k: f64| [c[0] as f64 * k, c[1] as f64 * k, c[2] as f64 * k];
+        let a = nalgebra::Vector3::from(self.acc.apply(si(
+            [raw.acc_x, raw.acc_y, raw.acc_z],
+            raw.acc_mps2_per_count,
+        )));
+        let w = nalgebra::Vector3::from(self.gyr.apply(si(
+            [raw.gyr_x, raw.gyr_y, raw.gyr_z],
+            raw.gyr_radps_per_count,
+        )));
+        let still = (a.norm() - crate::fong::STANDARD_GRAVITY).abs() < 0.5 && w.norm() < 0.1;
+        self.standing = if still {
+            (self.standing.0 + 1, self.standing.1 + a)
+        } else {
+            (0, nalgebra::Vector3::zeros())
+        };
+        self.held.push_back(raw.clone());
+        if self.held.len() > MAX_HELD {
+            self.held.pop_front();
+            self.dropped += 1;
+        }
+        let odr = if raw.odr_hz > 0.0 {
+            raw.odr_hz as f64
+        } else {
+            238.0
+        };
+        if (self.standing.0 as f64) < STANDING_S * odr {
+            return Vec::new();
+        }
+        let up = self.standing.1.normalize();
+        let rotation = nalgebra::UnitQuaternion::rotation_between(&up, &nalgebra::Vector3::z())
+            .unwrap_or_else(|| {
+                nalgebra::UnitQuaternion::from_axis_angle(
+                    &nalgebra::Vector3::x_axis(),
+                    std::f64::consts::PI,
+                )
+            });
+        self.rotation = Some(*rotation.to_rotation_matrix().matrix());
+        let held: Vec<ImuRaw> = self.held.drain(..).collect();
+        held.iter().map(|r| self.convert(r)).collect()
+    }
+
+    fn convert(&self, raw: &ImuRaw) -> ImuCalibrated {
         let (a, g) = (raw.acc_mps2_per_count, raw.gyr_radps_per_count);
         let acc_si = [
             raw.acc_x as f64 * a,
@@ -74,7 +153,14 @@ impl CalibratorCore {
             raw.gyr_y as f64 * g,
             raw.gyr_z as f64 * g,
         ];
-        let to_body = |v: [f64; 3]| self.axes.map_or(v, |m| m.apply(v));
+        let to_body = |v: [f64; 3]| match (&self.mounting, &self.rotation) {
+            (Mounting::Axes(m), _) => m.apply(v),
+            (Mounting::EstimateVertical, Some(r)) => {
+                let b = r * nalgebra::Vector3::from(v);
+                [b.x, b.y, b.z]
+            }
+            _ => v,
+        };
         let saturated = |c: [i32; 3]| {
             c.iter()
                 .any(|&x| x >= i16::MAX as i32 || x <= i16::MIN as i32)
@@ -93,7 +179,12 @@ impl CalibratorCore {
                 stamp: header.and_then(|h| h.stamp),
                 seq: 0,
                 device_id: header.map(|h| h.device_id.clone()).unwrap_or_default(),
-                frame_id: if self.axes.is_some() { "pelvis" } else { "imu" }.to_owned(),
+                frame_id: if self.mounting == Mounting::SensorAxes {
+                    "imu"
+                } else {
+                    "pelvis"
+                }
+                .to_owned(),
             }),
             acc_mps2: Some(vector(to_body(self.acc.apply(acc_si)))),
             gyr_radps: Some(vector(to_body(self.gyr.apply(gyr_si)))),
@@ -154,8 +245,8 @@ mod tests {
             },
         };
         let axes: AxisMap = "x=up,y=right,z=forward".parse().unwrap();
-        let core = CalibratorCore::new(Some(&cal), Some(axes), "c1");
-        let out = core.push(&raw([9810, 0, 0], [0, 0, 10000]));
+        let mut core = CalibratorCore::new(Some(&cal), Mounting::Axes(axes), "c1");
+        let out = core.push(&raw([9810, 0, 0], [0, 0, 10000])).remove(0);
         let a = out.acc_mps2.unwrap();
         // x: 2 * (9.81 - 0.1) = 19.42 on the sensor's x, which points up.
         assert!((a.z - 19.42).abs() < 1e-9 && a.x.abs() < 1e-12, "{a:?}");
@@ -167,7 +258,35 @@ mod tests {
         assert_eq!(out.source_seq, 7);
         assert_eq!(out.header.as_ref().unwrap().frame_id, "pelvis");
         assert_eq!(out.flags & ImuFlag::GyrSaturated as u32, 0);
-        let sat = core.push(&raw([0, 0, 32767], [0, 0, 0]));
+        let sat = core.push(&raw([0, 0, 32767], [0, 0, 0])).remove(0);
         assert_ne!(sat.flags & ImuFlag::AccSaturated as u32, 0);
+    }
+
+    #[test]
+    fn the_vertical_is_estimated_from_standing() {
+        let mut core = CalibratorCore::new(None, Mounting::EstimateVertical, "");
+        // Mounted tilted: gravity reads on x and z; moving first, then standing.
+        let mut out = Vec::new();
+        for i in 0..1000 {
+            let moving = i < 200;
+            let g = if moving {
+                [3000, 4000, 2000]
+            } else {
+                [6937, 0, 6937]
+            };
+            let mut r = raw(g, [0, 0, if moving { 5000 } else { 0 }]);
+            r.odr_hz = 238.0;
+            out.extend(core.push(&r));
+        }
+        assert_eq!(
+            out.len(),
+            1000,
+            "held samples are all published once the vertical is known"
+        );
+        let last = out.last().unwrap().acc_mps2.unwrap();
+        assert!(
+            last.x.abs() < 1e-6 && last.y.abs() < 1e-6 && (last.z - 9.81).abs() < 0.01,
+            "{last:?}"
+        );
     }
 }

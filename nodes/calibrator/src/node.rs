@@ -10,7 +10,7 @@ use gait_runtime::{BusArgs, Node, keys};
 use gait_schemas::foxglove::Vector3;
 use gait_schemas::v1::{Calibration, ImuCalibrated, ImuRaw, StatusLevel, TriadCalibration};
 
-use crate::core::{CalibrationFile, CalibratorCore, TriadFile};
+use crate::core::{CalibrationFile, CalibratorCore, Mounting, TriadFile};
 
 #[derive(clap::Args, Debug, Clone)]
 pub struct CalibratorArgs {
@@ -18,8 +18,11 @@ pub struct CalibratorArgs {
     #[arg(long)]
     pub calibration: Option<PathBuf>,
     /// Where each sensor axis points in the body (x forward, y left, z up), e.g. x=up,y=right,z=forward
-    #[arg(long)]
+    #[arg(long, conflicts_with = "estimate_vertical")]
     pub axes: Option<AxisMap>,
+    /// Estimate the vertical from the first 2 s of standing (samples are held until then)
+    #[arg(long)]
+    pub estimate_vertical: bool,
     #[arg(long, env = "GAIT_DEVICE", default_value = "lb01")]
     pub device: String,
     #[arg(long, env = "GAIT_NODE_NAME", default_value = "calibrator")]
@@ -56,7 +59,12 @@ pub async fn run(args: CalibratorArgs) -> anyhow::Result<()> {
         .and_then(|p| p.file_stem())
         .map(|s| s.to_string_lossy().into_owned())
         .unwrap_or_default();
-    let core = CalibratorCore::new(calibration.as_ref(), args.axes, &id);
+    let mounting = match (args.axes, args.estimate_vertical) {
+        (Some(axes), _) => Mounting::Axes(axes),
+        (None, true) => Mounting::EstimateVertical,
+        (None, false) => Mounting::SensorAxes,
+    };
+    let mut core = CalibratorCore::new(calibration.as_ref(), mounting, &id);
     let node = Node::open(&args.name, &args.device, &args.bus).await?;
     let mut inbox = node
         .inbox::<ImuRaw>(&keys::stream(&args.device, keys::IMU_RAW))
@@ -94,8 +102,15 @@ pub async fn run(args: CalibratorArgs) -> anyhow::Result<()> {
             }
             received = inbox.recv() => {
                 let Some(r) = received else { break };
-                let mut calibrated = core.push(&r.message);
-                out.put(&mut calibrated).await?;
+                let had_rotation = core.rotation().is_some();
+                for mut calibrated in core.push(&r.message) {
+                    out.put(&mut calibrated).await?;
+                }
+                if !had_rotation && let Some(rot) = core.rotation() {
+                    tracing::info!("vertical estimated from standing; sensor -> body rotation {rot:?}");
+                    node.counters.report(StatusLevel::Ok, "vertical estimated from standing");
+                }
+                node.counters.set("held_dropped", core.dropped as f64);
             }
         }
     }

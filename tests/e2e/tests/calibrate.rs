@@ -243,3 +243,22 @@ fn a_simulated_calibration_session_through_the_bridge_recovers_the_unit_errors()
     assert!(worst_acc_b < 0.0196, "{worst_acc_b}");
     assert!(worst_gyr_b < 0.05f64.to_radians(), "{worst_gyr_b}");
 }
+
+#[test]
+fn a_session_without_motion_is_rejected() {
+    let dir = tempfile::tempdir().unwrap();
+    let csv = dir.path().join("still.imu.csv");
+    // One long hold: the unit was never turned.
+    write_csv(&csv, &session::generate(&truth(), 1, 60.0, 1.5, 238.0, 4));
+    let out = dir.path().join("cal.json");
+    assert_clean_failure(
+        &gait(&[
+            "calibrate",
+            &csv.to_string_lossy(),
+            "-o",
+            &out.to_string_lossy(),
+        ]),
+        "turning it between holds",
+    );
+    assert!(!out.exists());
+}
