@@ -15,3 +15,5 @@ pub mod noise;
 pub mod plot;
 pub mod session;
 pub mod static_detect;
+#[cfg(test)]
+mod test_data;

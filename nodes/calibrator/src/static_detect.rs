@@ -270,27 +270,21 @@ mod tests {
     /// about each axis; raw counts, 204.8 Hz). Faces must read as static, turns must not.
     #[test]
     fn real_session_faces_are_static_and_turns_are_not() {
-        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-            .join("../../../shared/data/imucal-example/annotated_session.csv");
-        let Ok(text) = std::fs::read_to_string(&path) else {
-            eprintln!(
-                "SKIPPED: {} not found (shared/data is beside the repository in CI)",
-                path.display()
-            );
+        let Some(session) = crate::test_data::imucal_session() else {
             return;
         };
         type Part = (String, Vec<[f64; 3]>, Vec<[f64; 3]>);
-        let mut parts: Vec<Part> = Vec::new();
-        for line in text.lines().skip(1) {
-            let f: Vec<&str> = line.split(',').collect();
-            let v: Vec<f64> = f[2..8].iter().map(|x| x.parse().unwrap()).collect();
-            if parts.last().is_none_or(|p| p.0 != f[0]) {
-                parts.push((f[0].to_owned(), vec![], vec![]));
-            }
-            let p = parts.last_mut().unwrap();
-            p.1.push([v[0], v[1], v[2]]);
-            p.2.push([v[3], v[4], v[5]]);
-        }
+        let parts: Vec<Part> = session
+            .parts
+            .iter()
+            .map(|(name, s, e)| {
+                (
+                    name.clone(),
+                    session.acc[*s..*e].to_vec(),
+                    session.gyr[*s..*e].to_vec(),
+                )
+            })
+            .collect();
         let face = &parts[0];
         let rest = rest_variance(&face.1, &face.2);
         // Raw counts: the rate limit is in counts here, so only the variance test decides.

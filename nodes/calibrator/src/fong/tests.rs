@@ -102,28 +102,10 @@ fn poses_in_one_plane_are_poorly_spread() {
 /// every face must read 1 g within 0.5 %.
 #[test]
 fn real_session_faces_read_one_g_after_calibration() {
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../../shared/data/imucal-example/annotated_session.csv");
-    let Ok(text) = std::fs::read_to_string(&path) else {
-        eprintln!(
-            "SKIPPED: {} not found (shared/data is beside the repository in CI)",
-            path.display()
-        );
+    let Some(session) = crate::test_data::imucal_session() else {
         return;
     };
-    let mut acc = Vec::new();
-    let mut gyr = Vec::new();
-    let mut parts: Vec<(String, usize, usize)> = Vec::new();
-    for (i, line) in text.lines().skip(1).enumerate() {
-        let f: Vec<&str> = line.split(',').collect();
-        let v: Vec<f64> = f[2..8].iter().map(|x| x.parse().unwrap()).collect();
-        acc.push([v[0], v[1], v[2]]);
-        gyr.push([v[3], v[4], v[5]]);
-        match parts.last_mut() {
-            Some(p) if p.0 == f[0] => p.2 = i + 1,
-            _ => parts.push((f[0].to_owned(), i, i + 1)),
-        }
-    }
+    let (acc, gyr, parts) = (session.acc, session.gyr, session.parts);
     let mut intervals = Vec::new();
     for (name, s, e) in &parts {
         if name.ends_with("_rot") {
