@@ -184,3 +184,23 @@ pub fn interrupt(child: &std::process::Child) {
     )
     .expect("sending SIGINT");
 }
+
+/// Starts `gait launch FILE` in the background (output captured).
+pub fn start_launch(launch: &Path) -> std::process::Child {
+    Command::new(bin("gait"))
+        .args(["launch", &launch.to_string_lossy()])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("starting gait launch")
+}
+
+/// Ctrl-C to a launch started with [`start_launch`]; waits for it and checks it ended cleanly.
+pub fn stop_launch(launcher: std::process::Child) -> Output {
+    interrupt(&launcher);
+    let out = launcher
+        .wait_with_output()
+        .expect("waiting for gait launch");
+    assert!(out.status.success(), "launch failed:\n{}", text(&out));
+    out
+}

@@ -102,7 +102,7 @@ fn too_few_poses_are_rejected_with_what_to_do() {
 fn the_calibrator_node_turns_raw_counts_into_calibrated_body_axes() {
     use gait_schemas::v1::ImuCalibrated;
     use prost::Message;
-    use std::process::{Command, Stdio};
+    use std::process::Command;
     let dir = tempfile::tempdir().unwrap();
     let tty = dir.path().join("tty");
     let recording = dir.path().join("cal.mcap");
@@ -123,12 +123,7 @@ fn the_calibrator_node_turns_raw_counts_into_calibrated_body_axes() {
             tty.display()
         ),
     );
-    let launcher = Command::new(bin("gait"))
-        .args(["launch", &launch.to_string_lossy()])
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let launcher = start_launch(&launch);
     let sim = Command::new(bin("gait"))
         .args(["sim", "--pty"])
         .arg(&tty)
@@ -137,9 +132,7 @@ fn the_calibrator_node_turns_raw_counts_into_calibrated_body_axes() {
         .unwrap();
     assert!(sim.status.success(), "{}", text(&sim));
     std::thread::sleep(std::time::Duration::from_secs(1));
-    interrupt(&launcher);
-    let out = launcher.wait_with_output().unwrap();
-    assert!(out.status.success(), "{}", text(&out));
+    stop_launch(launcher);
     let messages = read_independently(&recording);
     let calibrated: Vec<ImuCalibrated> = on_topic(&messages, "gait/lb01/imu/calibrated")
         .iter()
@@ -170,7 +163,7 @@ fn the_calibrator_node_turns_raw_counts_into_calibrated_body_axes() {
 /// bridge records its raw counts, `gait calibrate` recovers the errors from the recording.
 #[test]
 fn a_simulated_calibration_session_through_the_bridge_recovers_the_unit_errors() {
-    use std::process::{Command, Stdio};
+    use std::process::Command;
     let dir = tempfile::tempdir().unwrap();
     let tty = dir.path().join("tty");
     let recording = dir.path().join("session.mcap");
@@ -184,12 +177,7 @@ fn a_simulated_calibration_session_through_the_bridge_recovers_the_unit_errors()
             tty.display()
         ),
     );
-    let launcher = Command::new(bin("gait"))
-        .args(["launch", &launch.to_string_lossy()])
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let launcher = start_launch(&launch);
     std::thread::sleep(std::time::Duration::from_secs(1));
     let sim = Command::new(bin("gait"))
         .args(["sim", "--pty"])
@@ -200,9 +188,7 @@ fn a_simulated_calibration_session_through_the_bridge_recovers_the_unit_errors()
         .unwrap();
     assert!(sim.status.success(), "{}", text(&sim));
     std::thread::sleep(std::time::Duration::from_secs(1));
-    interrupt(&launcher);
-    let out = launcher.wait_with_output().unwrap();
-    assert!(out.status.success(), "{}", text(&out));
+    stop_launch(launcher);
     let cal = dir.path().join("cal.json");
     let r = gait(&[
         "calibrate",

@@ -42,12 +42,7 @@ fn run_link(dir: &Path, sim_args: &[&str], bridge_params: &str, seconds: f64) ->
             tty.display()
         ),
     );
-    let launcher = Command::new(bin("gait"))
-        .args(["launch", &launch.to_string_lossy()])
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let launcher = start_launch(&launch);
     let sim_out = sim.wait_with_output().unwrap();
     assert!(
         sim_out.status.success(),
@@ -55,9 +50,7 @@ fn run_link(dir: &Path, sim_args: &[&str], bridge_params: &str, seconds: f64) ->
         String::from_utf8_lossy(&sim_out.stderr)
     );
     std::thread::sleep(Duration::from_secs(2));
-    interrupt(&launcher);
-    let out = launcher.wait_with_output().unwrap();
-    assert!(out.status.success(), "{}", text(&out));
+    stop_launch(launcher);
 
     let truth: serde_json::Value =
         serde_json::from_slice(&std::fs::read(&truth_path).unwrap()).unwrap();
@@ -238,12 +231,7 @@ fn the_bridge_waits_for_a_device_that_is_not_there_yet() {
             tty.display()
         ),
     );
-    let launcher = Command::new(bin("gait"))
-        .args(["launch", &launch.to_string_lossy()])
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let launcher = start_launch(&launch);
     std::thread::sleep(Duration::from_secs(3));
     let sim = Command::new(bin("gait"))
         .args(["sim", "--pty"])
@@ -296,18 +284,11 @@ fn tcp_link_with_a_csv_source_in_sensor_counts() {
             recording.display()
         ),
     );
-    let launcher = Command::new(bin("gait"))
-        .args(["launch", &launch.to_string_lossy()])
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let launcher = start_launch(&launch);
     let sim_out = sim.wait_with_output().unwrap();
     assert!(sim_out.status.success());
     std::thread::sleep(Duration::from_secs(1));
-    interrupt(&launcher);
-    let out = launcher.wait_with_output().unwrap();
-    assert!(out.status.success(), "{}", text(&out));
+    stop_launch(launcher);
     let messages = read_independently(&recording);
     let imu: Vec<ImuRaw> = on_topic(&messages, "gait/lb01/imu/raw")
         .iter()

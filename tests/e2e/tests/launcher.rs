@@ -1,5 +1,4 @@
 //! The launcher's supervision: ordered stop on Ctrl-C, restart policy, a busy router port.
-use std::process::{Command, Stdio};
 use std::time::Duration;
 
 use gait_e2e::*;
@@ -17,12 +16,7 @@ fn ctrl_c_stops_the_nodes_in_reverse_order_and_the_recording_is_finished() {
             repo().join("recordings/lab-walk.mcap").display()
         ),
     );
-    let child = Command::new(bin("gait"))
-        .args(["launch", &launch.to_string_lossy()])
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let child = start_launch(&launch);
     std::thread::sleep(Duration::from_secs(4));
     interrupt(&child);
     let output = child.wait_with_output().unwrap();
