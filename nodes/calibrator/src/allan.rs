@@ -11,7 +11,7 @@
 pub enum TauSet {
     /// m = 1, 2, 4, 8, …
     Octave,
-    /// about 10 values per decade (log-spaced, deduplicated)
+    /// about 10 values per decade (log-spaced), plus every octave
     #[default]
     Decade,
     /// every m (cost grows with N²: only for short series)
@@ -37,11 +37,13 @@ pub fn averaging_factors(n_phase: usize, set: TauSet) -> Vec<usize> {
                 if m > max_m {
                     break;
                 }
-                if ms.last() != Some(&m) {
-                    ms.push(m);
-                }
+                ms.push(m);
                 k += 1;
             }
+            // Every octave too, so the curve can be compared with octave tables point for point.
+            ms.extend(averaging_factors(n_phase, TauSet::Octave));
+            ms.sort_unstable();
+            ms.dedup();
         }
         TauSet::All => ms.extend(1..=max_m),
     }

@@ -26,7 +26,7 @@ pub struct NoiseArgs {
     /// Sampling rate in Hz (default: from the time stamps)
     #[arg(long)]
     pub fs: Option<f64>,
-    /// Averaging times: octave (1, 2, 4 … samples), decade (≈10 per decade), all (every m)
+    /// Averaging times: octave (1, 2, 4 … samples), decade (≈10 per decade plus every octave), all (every m)
     #[arg(long, value_enum, default_value_t = TauSet::Decade)]
     pub taus: TauSet,
 }

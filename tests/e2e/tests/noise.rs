@@ -10,6 +10,7 @@ fn phase_dat_through_an_imu_csv_matches_stable32() {
         .filter(|l| !l.starts_with('#') && !l.trim().is_empty())
         .map(|l| l.trim().parse().unwrap())
         .collect();
+    // The default averaging times include every octave, so the octave table is found point for point.
     // PHASE.DAT is phase at τ0 = 1 s: its first difference is the 1 Hz rate a gyroscope gives.
     let dir = tempfile::tempdir().unwrap();
     let csv = dir.path().join("phase.imu.csv");
@@ -31,8 +32,6 @@ fn phase_dat_through_an_imu_csv_matches_stable32() {
         &svg.to_string_lossy(),
         "--model",
         &model.to_string_lossy(),
-        "--taus",
-        "octave",
     ]);
     assert!(out.status.success(), "{}", text(&out));
     let report: serde_json::Value = serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
