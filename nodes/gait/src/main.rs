@@ -38,6 +38,12 @@ enum Command {
     Calibrator(gait_calibrator::node::CalibratorArgs),
     /// In-field calibration from a move-and-hold session: accelerometer and gyroscope fits, verdict, calibration file
     Calibrate(gait_calibrator::calibrate::CalibrateArgs),
+    /// The orientation-filter node: gait/<device>/imu/calibrated -> orientation, tf (pelvis in Foxglove's 3D panel)
+    OrientationFilter(gait_orientation_filter::node::OrientationFilterArgs),
+    /// Per-sample orientation of a recording or IMU CSV (t_s,q_w,q_x,q_y,q_z) with the node's filter
+    Orientation(gait_orientation_filter::offline::OrientationArgs),
+    /// Orientation errors against an optical reference (BROAD metrics) for every filter
+    OrientationEval(gait_orientation_filter::offline::EvalArgs),
     /// Rewrite a killed recorder's .mcap.part (or a damaged file) into a complete recording
     Recover {
         /// The unfinished file (e.g. recordings/20260101-100000_lb01.mcap.part)
@@ -126,6 +132,25 @@ async fn run(cli: Cli) -> anyhow::Result<()> {
             for w in &file.warnings {
                 eprintln!("warning: {w}");
             }
+            Ok(())
+        }
+        Command::OrientationFilter(args) => gait_orientation_filter::node::run(args).await,
+        Command::Orientation(args) => {
+            let summary =
+                tokio::task::spawn_blocking(move || gait_orientation_filter::offline::run(&args))
+                    .await??;
+            eprintln!("{summary}");
+            Ok(())
+        }
+        Command::OrientationEval(args) => {
+            let results = tokio::task::spawn_blocking(move || {
+                gait_orientation_filter::offline::evaluate(&args)
+            })
+            .await??;
+            print!(
+                "{}",
+                gait_orientation_filter::offline::format_table(&results)
+            );
             Ok(())
         }
         Command::Bridge(args) => gait_serial_bridge::node::run(args).await,

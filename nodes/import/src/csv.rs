@@ -1,6 +1,7 @@
 //! Reader of the shared IMU CSV format: one header line, one row per sample, columns
 //! `t_s, acc_{x,y,z}_mps2, gyr_{x,y,z}_rads` and optionally `mag_{x,y,z}_ut`; other columns
-//! (reference orientation, `movement`) are ignored here.
+//! `ref_q_{w,x,y,z}` (reference orientation, sensor -> earth) and `movement` are read when present;
+//! other columns are ignored.
 use std::io::Read;
 
 /// One sample of an IMU CSV, in the file's sensor axes and SI units.
@@ -10,6 +11,10 @@ pub struct CsvSample {
     pub acc_mps2: [f64; 3],
     pub gyr_radps: [f64; 3],
     pub mag_ut: Option<[f64; 3]>,
+    /// Reference orientation (w, x, y, z), sensor -> earth; None where the file has none or NaN.
+    pub ref_q: Option<[f64; 4]>,
+    /// The file's `movement` flag (BROAD: samples that count in the error metrics).
+    pub movement: Option<bool>,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -38,6 +43,7 @@ const REQUIRED: [&str; 7] = [
     "gyr_z_rads",
 ];
 const MAG: [&str; 3] = ["mag_x_ut", "mag_y_ut", "mag_z_ut"];
+const REF_Q: [&str; 4] = ["ref_q_w", "ref_q_x", "ref_q_y", "ref_q_z"];
 
 /// Streaming reader: yields samples, skips (and counts) rows with a non-finite IMU value, and
 /// fails with the line number on anything malformed.
@@ -45,6 +51,8 @@ pub struct CsvReader<R: Read> {
     records: csv::StringRecordsIntoIter<R>,
     required: [usize; 7],
     mag: Option<[usize; 3]>,
+    ref_q: Option<[usize; 4]>,
+    movement: Option<usize>,
     previous_t: Option<f64>,
     /// Rows skipped because a value was NaN or infinite.
     pub skipped_non_finite: u64,
@@ -78,10 +86,16 @@ impl<R: Read> CsvReader<R> {
             [Some(x), Some(y), Some(z)] => Some([x, y, z]),
             _ => None,
         };
+        let ref_q = match REF_Q.map(find) {
+            [Some(w), Some(x), Some(y), Some(z)] => Some([w, x, y, z]),
+            _ => None,
+        };
         Ok(CsvReader {
             records: reader.into_records(),
             required,
             mag,
+            ref_q,
+            movement: find("movement"),
             previous_t: None,
             skipped_non_finite: 0,
             rows: 0,
@@ -119,6 +133,22 @@ impl<R: Read> CsvReader<R> {
             }
             None => None,
         };
+        let ref_q = match self.ref_q {
+            Some(idx) => {
+                let q = [
+                    field(idx[0])?,
+                    field(idx[1])?,
+                    field(idx[2])?,
+                    field(idx[3])?,
+                ];
+                q.iter().all(|x| x.is_finite()).then_some(q)
+            }
+            None => None,
+        };
+        let movement = match self.movement {
+            Some(i) => Some(field(i)? != 0.0),
+            None => None,
+        };
         if !v.iter().all(|x| x.is_finite()) {
             self.skipped_non_finite += 1;
             return Ok(None);
@@ -135,6 +165,8 @@ impl<R: Read> CsvReader<R> {
             acc_mps2: [v[1], v[2], v[3]],
             gyr_radps: [v[4], v[5], v[6]],
             mag_ut: mag,
+            ref_q,
+            movement,
         }))
     }
 }

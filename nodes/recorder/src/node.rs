@@ -189,7 +189,13 @@ pub async fn run(args: RecordArgs) -> anyhow::Result<RecordOutcome> {
                         continue;
                     }
                 };
-                let sequence = match HeaderOnly::decode(data.as_slice()) {
+                // Foxglove's schemas carry no gait header (FrameTransform: field 1 is a timestamp).
+                let header = if schema.starts_with("foxglove.") {
+                    Ok(HeaderOnly::default())
+                } else {
+                    HeaderOnly::decode(data.as_slice())
+                };
+                let sequence = match header {
                     Ok(h) => h.header.map_or(0, |h| h.seq as u32),
                     Err(_) => {
                         skip(&counters, "undecodable", &topic, &mut warned, Some(&schema));
