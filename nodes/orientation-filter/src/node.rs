@@ -78,6 +78,96 @@ pub fn orientation_message(
     }
 }
 
+/// Subscriber → core → publishers.
+struct Wiring {
+    core: OrientationEstimator,
+    algorithm: String,
+    device: String,
+    pending: VecDeque<Source>,
+    t0_ns: Option<u64>,
+    warned_mag: bool,
+}
+
+impl Wiring {
+    async fn handle(
+        &mut self,
+        m: &ImuCalibrated,
+        node: &Node,
+        out: &mut gait_runtime::Publisher<Orientation>,
+        tf: &gait_runtime::RawPublisher,
+    ) -> anyhow::Result<()> {
+        let stamp_ns = m.stamp_ns().unwrap_or(0);
+        let t0 = *self.t0_ns.get_or_insert(stamp_ns);
+        let v = |v: Option<Vector3>| {
+            let v = v.unwrap_or_default();
+            Vec3::new(v.x, v.y, v.z)
+        };
+        if self.core.config().use_mag && !m.has_mag && !self.warned_mag {
+            self.warned_mag = true;
+            node.counters.report(
+                StatusLevel::Warn,
+                "--mag given but the samples carry no magnetometer: 6D only",
+            );
+        }
+        let sample = ImuSample {
+            t_s: stamp_ns.saturating_sub(t0) as f64 * 1e-9,
+            acc: v(m.acc_mps2),
+            gyr: v(m.gyr_radps),
+            mag: m.has_mag.then(|| v(m.mag_ut)),
+        };
+        let skipped = self.core.counters.skipped_non_finite;
+        let estimates = self.core.push(sample);
+        if self.core.counters.skipped_non_finite == skipped {
+            self.pending.push_back(Source {
+                stamp_ns,
+                seq: m.header.as_ref().map_or(0, |h| h.seq),
+                frame: m
+                    .header
+                    .as_ref()
+                    .map_or("imu", |h| h.frame_id.as_str())
+                    .to_owned(),
+            });
+        }
+        for e in estimates {
+            let Some(source) = self.pending.pop_front() else {
+                break;
+            };
+            let mut message = orientation_message(
+                &e,
+                &self.algorithm,
+                &self.device,
+                (source.stamp_ns, source.seq, &source.frame),
+            );
+            out.put(&mut message).await?;
+            let transform = FrameTransform {
+                timestamp: Some(gait_schemas::time::timestamp_from_ns(source.stamp_ns)),
+                parent_frame_id: "world".into(),
+                child_frame_id: if source.frame.is_empty() {
+                    "imu".into()
+                } else {
+                    source.frame.clone()
+                },
+                // The pelvis about 1 m above the floor, so the 3D panel shows it standing.
+                translation: Some(Vector3 {
+                    x: 0.0,
+                    y: 0.0,
+                    z: 1.0,
+                }),
+                rotation: message.orientation,
+            };
+            tf.put(transform.encode_to_vec()).await?;
+        }
+        let c = self.core.counters;
+        node.counters.set("samples", c.samples as f64);
+        node.counters
+            .set("skipped_non_finite", c.skipped_non_finite as f64);
+        node.counters.set("time_gaps", c.time_gaps as f64);
+        node.counters.set("acc_rejected", c.acc_rejected as f64);
+        node.counters.set("rest_samples", c.rest_samples as f64);
+        Ok(())
+    }
+}
+
 pub async fn run(args: OrientationFilterArgs) -> anyhow::Result<()> {
     let config = args.filter.config()?;
     let algorithm = format!(
@@ -90,7 +180,7 @@ pub async fn run(args: OrientationFilterArgs) -> anyhow::Result<()> {
             ""
         }
     );
-    let mut core = OrientationEstimator::new(config);
+    let core = OrientationEstimator::new(config);
     let node = Node::open(&args.name, &args.device, &args.bus).await?;
     let mut inbox = node
         .inbox::<ImuCalibrated>(&keys::stream(&args.device, keys::IMU_CALIBRATED))
@@ -103,9 +193,14 @@ pub async fn run(args: OrientationFilterArgs) -> anyhow::Result<()> {
         )
         .await?;
     let _status = node.start_status().await?;
-    let mut pending: VecDeque<Source> = VecDeque::new();
-    let mut t0_ns: Option<u64> = None;
-    let mut warned_mag = false;
+    let mut wiring = Wiring {
+        core,
+        algorithm,
+        device: args.device.clone(),
+        pending: VecDeque::new(),
+        t0_ns: None,
+        warned_mag: false,
+    };
     let shutdown = gait_runtime::shutdown_signal();
     tokio::pin!(shutdown);
     loop {
@@ -114,74 +209,11 @@ pub async fn run(args: OrientationFilterArgs) -> anyhow::Result<()> {
             r = inbox.recv() => r,
         };
         let Some(r) = received else { break };
-        let m = &r.message;
-        let stamp_ns = m.stamp_ns().unwrap_or(0);
-        let t0 = *t0_ns.get_or_insert(stamp_ns);
-        let v = |v: Option<Vector3>| {
-            let v = v.unwrap_or_default();
-            Vec3::new(v.x, v.y, v.z)
-        };
-        if core.config().use_mag && !m.has_mag && !warned_mag {
-            warned_mag = true;
-            node.counters.report(
-                StatusLevel::Warn,
-                "--mag given but the samples carry no magnetometer: 6D only",
-            );
-        }
-        let sample = ImuSample {
-            t_s: stamp_ns.saturating_sub(t0) as f64 * 1e-9,
-            acc: v(m.acc_mps2),
-            gyr: v(m.gyr_radps),
-            mag: m.has_mag.then(|| v(m.mag_ut)),
-        };
-        let skipped = core.counters.skipped_non_finite;
-        let estimates = core.push(sample);
-        if core.counters.skipped_non_finite == skipped {
-            pending.push_back(Source {
-                stamp_ns,
-                seq: m.header.as_ref().map_or(0, |h| h.seq),
-                frame: m
-                    .header
-                    .as_ref()
-                    .map_or("imu", |h| h.frame_id.as_str())
-                    .to_owned(),
-            });
-        }
-        for e in estimates {
-            let Some(source) = pending.pop_front() else {
-                break;
-            };
-            let mut message = orientation_message(
-                &e,
-                &algorithm,
-                &args.device,
-                (source.stamp_ns, source.seq, &source.frame),
-            );
-            out.put(&mut message).await?;
-            let transform = FrameTransform {
-                timestamp: Some(gait_schemas::time::timestamp_from_ns(source.stamp_ns)),
-                parent_frame_id: "world".into(),
-                child_frame_id: if source.frame.is_empty() {
-                    "imu".into()
-                } else {
-                    source.frame.clone()
-                },
-                translation: Some(Vector3 {
-                    x: 0.0,
-                    y: 0.0,
-                    z: 1.0,
-                }),
-                rotation: message.orientation,
-            };
-            tf.put(transform.encode_to_vec()).await?;
-        }
-        let c = core.counters;
-        node.counters.set("samples", c.samples as f64);
-        node.counters
-            .set("skipped_non_finite", c.skipped_non_finite as f64);
-        node.counters.set("time_gaps", c.time_gaps as f64);
-        node.counters.set("acc_rejected", c.acc_rejected as f64);
-        node.counters.set("rest_samples", c.rest_samples as f64);
+        wiring.handle(&r.message, &node, &mut out, &tf).await?;
+    }
+    // Samples already delivered are still processed: a stop loses nothing that arrived.
+    while let Ok(Some(r)) = tokio::time::timeout(Duration::from_millis(100), inbox.recv()).await {
+        wiring.handle(&r.message, &node, &mut out, &tf).await?;
     }
     tokio::time::sleep(Duration::from_millis(300)).await;
     let _ = node.close().await;
