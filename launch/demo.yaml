@@ -1,4 +1,6 @@
-# A simulated sensor unit walking, over a pseudo-terminal, through the serial bridge, recorded.
+# A simulated sensor unit walking, over a pseudo-terminal, through the serial bridge, the
+# calibrator (SI units; the simulated unit is mounted in body axes) and the orientation filter,
+# recorded.
 #   cargo build --bins && target/debug/gait launch launch/demo.yaml
 # The simulator streams 30 s of walking at 238 Hz over a Bluetooth-like link (bursts, a few
 # corrupted bytes) and then ends the launch; the recording is in recordings/out/.
@@ -10,6 +12,12 @@ nodes:
     params:
       output: recordings/out
       meta: protocol=simulated-walk
+  - id: orientation-filter
+    bin: gait-orientation-filter
+  - id: calibrator
+    bin: gait-calibrator
+    params:
+      axes: x=forward,y=left,z=up
   - id: serial-bridge
     bin: gait-serial-bridge
     params:

@@ -7,6 +7,8 @@ nodes:
     bin: gait-recorder
     params:
       output: recordings/out
+  - id: orientation-filter
+    bin: gait-orientation-filter
   - id: import
     bin: gait
     args: [import, recordings/lab-walk.imu.csv, --publish]

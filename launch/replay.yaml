@@ -1,4 +1,4 @@
-# The bundled lab walk, replayed through the graph and recorded again.
+# The bundled lab walk, replayed through the orientation filter and recorded again.
 #   cargo build --bins && target/debug/gait launch launch/replay.yaml
 # Nodes start in this order (each waits for the previous one's first status message) and stop
 # in reverse order, so the recorder finishes its file last.
@@ -12,6 +12,10 @@ nodes:
     params:
       output: recordings/out
       meta: protocol=10m-walk
+  - id: orientation-filter
+    bin: gait-orientation-filter
+    params:
+      algorithm: basic-vqf
   - id: replay
     bin: gait-replay
     args: [recordings/lab-walk.mcap]
