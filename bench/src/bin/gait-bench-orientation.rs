@@ -192,9 +192,7 @@ fn main() -> anyhow::Result<()> {
         let rate: f64 = rate.parse()?;
         let ours_name = if name.contains("BasicVQF 9D") || name.contains("VQF 9D") {
             "basic-vqf 9D improved"
-        } else if name.contains("VQF") {
-            "basic-vqf 6D improved"
-        } else if name.contains("imufusion") {
+        } else if name.contains("VQF") || name.contains("imufusion") {
             "basic-vqf 6D improved"
         } else {
             "madgwick 6D published"
