@@ -53,10 +53,13 @@ except ImportError as e:
 try:
     import imufusion
     m = min(n, 500_000)
-    ahrs = imufusion.Ahrs(); t = time.perf_counter()
+    ahrs = imufusion.Ahrs()
+    if hasattr(ahrs, "set_sample_period"):
+        ahrs.set_sample_period(1 / fs)
     g_deg = np.degrees(gyr[:m]); a_g = acc[:m] / 9.80665
+    t = time.perf_counter()
     for i in range(m):
-        ahrs.update_no_magnetometer(g_deg[i], a_g[i], 1 / fs)
+        ahrs.update_no_magnetometer(g_deg[i], a_g[i])
     report("imufusion Ahrs 6D (per-sample calls)", time.perf_counter() - t, m)
 except ImportError as e:
     print(f"# imufusion missing: {e}")
@@ -190,14 +193,17 @@ fn main() -> anyhow::Result<()> {
             continue;
         };
         let rate: f64 = rate.parse()?;
-        let ours_name = if name.contains("BasicVQF 9D") || name.contains("VQF 9D") {
-            "basic-vqf 9D improved"
+        // Like for like: BasicVQF against our published BasicVQF, VQF (rest and motion bias
+        // estimation) and Fusion against ours with rest-bias estimation, ahrs against Madgwick.
+        let dims = if name.contains("9D") { "9D" } else { "6D" };
+        let ours_name = if name.contains("BasicVQF") {
+            format!("basic-vqf {dims} published")
         } else if name.contains("VQF") || name.contains("imufusion") {
-            "basic-vqf 6D improved"
+            format!("basic-vqf {dims} improved")
         } else {
-            "madgwick 6D published"
+            "madgwick 6D published".to_owned()
         };
-        let ratio = find(ours_name) / rate;
+        let ratio = find(&ours_name) / rate;
         println!("peer  {name:<36} {rate:>12.0} samples/s  -> ours ({ours_name}) {ratio:.2}x");
     }
     Ok(())

@@ -44,6 +44,10 @@ enum Command {
     Orientation(gait_orientation_filter::offline::OrientationArgs),
     /// Orientation errors against an optical reference (BROAD metrics) for every filter
     OrientationEval(gait_orientation_filter::offline::EvalArgs),
+    /// Gait analysis of a recording or IMU CSV: events, steps, strides, walking bouts, pelvis angles over the gait cycle
+    Analyze(gait_analysis::analyze::AnalyzeArgs),
+    /// `gait analyze` against reference systems (mobgap-lab format: INDIP and Stereophoto)
+    AnalyzeEval(gait_analysis::eval::EvalArgs),
     /// Rewrite a killed recorder's .mcap.part (or a damaged file) into a complete recording
     Recover {
         /// The unfinished file (e.g. recordings/20260101-100000_lb01.mcap.part)
@@ -153,6 +157,18 @@ async fn run(cli: Cli) -> anyhow::Result<()> {
             );
             Ok(())
         }
+        Command::Analyze(args) => {
+            let table =
+                tokio::task::spawn_blocking(move || gait_analysis::analyze::run(&args)).await??;
+            print!("{table}");
+            Ok(())
+        }
+        Command::AnalyzeEval(args) => {
+            let results =
+                tokio::task::spawn_blocking(move || gait_analysis::eval::evaluate(&args)).await??;
+            print!("{}", gait_analysis::eval::format_table(&results));
+            Ok(())
+        }
         Command::Bridge(args) => gait_serial_bridge::node::run(args).await,
         Command::Sim(args) => {
             tokio::task::spawn_blocking(move || gait_sensor_sim::run(&args).map(|_| ())).await?
@@ -199,4 +215,14 @@ fn main() -> ExitCode {
         }
     };
     gait_runtime::exit_code(runtime.block_on(run(cli)))
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn every_command_line_is_well_formed() {
+        // clap checks duplicate names and conflicting options only when a command is built.
+        use clap::CommandFactory;
+        super::Cli::command().debug_assert();
+    }
 }

@@ -132,6 +132,8 @@ pub struct Estimate {
     /// Sensor (or body) -> earth, earth z up; with the magnetometer y = magnetic north (ENU).
     pub q: Quat,
     pub gyr_bias: Vec3,
+    /// Angular velocity minus the bias estimate, sensor (body) frame, rad/s.
+    pub gyr: Vec3,
     /// Acceleration in the earth frame without gravity, m/s².
     pub earth_acc: Vec3,
     pub state: State,
@@ -398,6 +400,7 @@ impl OrientationEstimator {
             t_s: s.t_s,
             q,
             gyr_bias: bias,
+            gyr: s.gyr - bias,
             earth_acc,
             state,
             acc_rejected: rejected,

@@ -75,6 +75,7 @@ pub fn orientation_message(
         } as i32,
         algorithm: algorithm.to_owned(),
         source_seq: source.1,
+        angular_velocity_radps: Some(vector(&e.gyr)),
     }
 }
 

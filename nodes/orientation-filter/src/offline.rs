@@ -139,7 +139,7 @@ pub struct FilterArgs {
     /// BasicVQF magnetometer time constant, s
     #[arg(long, default_value_t = 9.0)]
     pub tau_mag: f64,
-    /// Nominal sampling rate, Hz [default: from the time stamps]
+    /// Sampling rate, Hz: the samples are taken as evenly spaced at this rate (offline: the input's time stamps are ignored; the node: the nominal rate) [default: from the time stamps]
     #[arg(long)]
     pub fs: Option<f64>,
 }
@@ -211,7 +211,12 @@ pub struct OrientationArgs {
 
 pub fn run(args: &OrientationArgs) -> anyhow::Result<String> {
     let config = args.filter.config()?;
-    let input = read_input(&args.input, args.axes.as_ref())?;
+    let mut input = read_input(&args.input, args.axes.as_ref())?;
+    if let Some(fs) = args.filter.fs {
+        for (i, s) in input.samples.iter_mut().enumerate() {
+            s.t_s = i as f64 / fs;
+        }
+    }
     if args.filter.mag && !input.has_mag {
         bail!(
             "{}: --mag given but the input has no magnetometer",

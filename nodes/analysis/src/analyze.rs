@@ -1,0 +1,478 @@
+//! `gait analyze`: a recording or an IMU CSV → events, steps, strides, walking bouts, pelvis
+//! curves; JSON, CSV tables and a readable summary.
+use std::collections::BTreeSet;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, bail};
+use gait_event_detector::{DetectorParams, EventKind, Side};
+use gait_import::AxisMap;
+use gait_orientation_filter::offline::{FilterArgs, read_input, write_atomically};
+use gait_parameter_estimator::EstimatorParams;
+use gait_parameter_estimator::estimator::Stat;
+
+use crate::pipeline::{Analysis, AnalysisConfig, Pipeline};
+
+#[derive(clap::Args, Debug, Clone)]
+pub struct AnalyzeArgs {
+    /// Recording (.mcap with gait.v1.ImuCalibrated) or IMU CSV (t_s, acc_*_mps2, gyr_*_rads[, mag_*_ut])
+    pub input: PathBuf,
+    /// Where each sensor axis points in the body (x forward, y left, z up); needed for the pelvis angles only
+    #[arg(long)]
+    pub axes: Option<AxisMap>,
+    /// Height of the sensor above the floor when standing (the pendulum length), m
+    #[arg(long, default_value_t = 0.9)]
+    pub leg_length: f64,
+    /// Multiplier of the inverted pendulum's step length
+    #[arg(long, default_value_t = EstimatorParams::default().step_length_factor)]
+    pub step_factor: f64,
+    /// Write the whole analysis as JSON
+    #[arg(long)]
+    pub json: Option<PathBuf>,
+    /// Write events.csv, steps.csv, strides.csv, bouts.csv into this folder
+    #[arg(long)]
+    pub csv: Option<PathBuf>,
+    /// Orientation filter (the node's options)
+    #[command(flatten)]
+    pub filter: FilterArgs,
+}
+
+pub fn config(args: &AnalyzeArgs) -> anyhow::Result<AnalysisConfig> {
+    if !(args.leg_length.is_finite() && (0.3..=1.5).contains(&args.leg_length)) {
+        bail!(
+            "--leg-length {}: give the sensor's height above the floor in metres (0.3–1.5)",
+            args.leg_length
+        );
+    }
+    if !(args.step_factor.is_finite() && (0.5..=2.0).contains(&args.step_factor)) {
+        bail!(
+            "--step-factor {}: expected a multiplier between 0.5 and 2",
+            args.step_factor
+        );
+    }
+    let orientation = args.filter.config()?;
+    Ok(AnalysisConfig {
+        orientation,
+        detector: DetectorParams::default(),
+        parameters: EstimatorParams {
+            leg_length_m: args.leg_length,
+            step_length_factor: args.step_factor,
+            ..EstimatorParams::default()
+        },
+    })
+}
+
+/// Runs the analysis of `input` with a progress bar on long inputs.
+pub fn analyze_file(
+    input: &Path,
+    axes: Option<&AxisMap>,
+    fs: Option<f64>,
+    config: &AnalysisConfig,
+) -> anyhow::Result<Analysis> {
+    let mut data = read_input(input, axes)?;
+    if let Some(fs) = fs {
+        for (i, s) in data.samples.iter_mut().enumerate() {
+            s.t_s = i as f64 / fs;
+        }
+    }
+    let n = data.samples.len();
+    let bar = if n > 2_000_000 && std::io::IsTerminal::is_terminal(&std::io::stderr()) {
+        indicatif::ProgressBar::new(n as u64)
+    } else {
+        indicatif::ProgressBar::hidden()
+    };
+    let mut pipeline = Pipeline::new(config);
+    for (i, s) in data.samples.iter().enumerate() {
+        pipeline.push(*s);
+        if i % 100_000 == 0 {
+            bar.set_position(i as u64);
+        }
+    }
+    bar.finish_and_clear();
+    Ok(pipeline.finish())
+}
+
+fn side(s: Side) -> &'static str {
+    match s {
+        Side::Left => "left",
+        Side::Right => "right",
+        Side::Unknown => "unknown",
+    }
+}
+
+fn kind(k: EventKind) -> &'static str {
+    match k {
+        EventKind::InitialContact => "initial_contact",
+        EventKind::FinalContact => "final_contact",
+    }
+}
+
+fn num(v: f64) -> serde_json::Value {
+    if v.is_finite() {
+        serde_json::json!(v)
+    } else {
+        serde_json::Value::Null
+    }
+}
+
+fn opt(v: Option<f64>) -> serde_json::Value {
+    v.map_or(serde_json::Value::Null, num)
+}
+
+/// The JSON contract: times in seconds from the start of the input; only what belongs to a
+/// reported walking bout (events of 1–3 isolated steps are left out).
+pub fn to_json(a: &Analysis, input: &Path, config: &AnalysisConfig) -> serde_json::Value {
+    use serde_json::json;
+    let bouts: BTreeSet<u64> = a.bouts.iter().map(|b| b.index).collect();
+    let events: Vec<_> = a
+        .events
+        .iter()
+        .filter(|e| bouts.contains(&e.bout))
+        .map(|e| json!({"t_s": e.t_s, "type": kind(e.kind), "side": side(e.side), "bout": e.bout}))
+        .collect();
+    let steps: Vec<_> = a
+        .steps
+        .iter()
+        .filter(|s| bouts.contains(&s.bout))
+        .map(|s| json!({"start_s": s.start_s, "end_s": s.end_s, "side": side(s.side), "duration_s": s.duration_s,
+            "length_m": num(s.length_m), "pelvis_excursion_m": num(s.excursion_m), "bout": s.bout}))
+        .collect();
+    let strides: Vec<_> = a
+        .strides
+        .iter()
+        .filter(|s| bouts.contains(&s.bout))
+        .map(|s| json!({"start_s": s.start_s, "end_s": s.end_s, "side": side(s.side), "length_m": num(s.length_m),
+            "duration_s": s.duration_s, "speed_mps": num(s.speed_mps), "stance_s": opt(s.stance_s),
+            "swing_s": opt(s.swing_s), "double_support_s": opt(s.double_support_s), "bout": s.bout}))
+        .collect();
+    let stat = |s: &Stat| json!({"mean": num(s.mean), "sd": num(s.sd), "n": s.count});
+    let bouts_json: Vec<_> = a
+        .bouts
+        .iter()
+        .map(|b| {
+            json!({"index": b.index, "start_s": b.start_s, "end_s": b.end_s, "n_steps": b.n_steps, "n_strides": b.n_strides,
+                "cadence_steps_per_min": num(b.cadence_steps_per_min), "walking_speed_mps": num(b.walking_speed_mps),
+                "stride_length_m": num(b.stride_length_m.mean), "stride_length_sd_m": num(b.stride_length_m.sd),
+                "step_length_m": stat(&b.step_length_m), "step_time_s": stat(&b.step_time_s), "stride_time_s": stat(&b.stride_time_s),
+                "stance_s": stat(&b.stance_s), "swing_s": stat(&b.swing_s), "stance_percent": stat(&b.stance_percent),
+                "double_support_s": stat(&b.double_support_s), "step_time_cv_percent": num(b.step_time_cv_percent),
+                "step_time_asymmetry_percent": num(b.step_time_asymmetry_percent),
+                "step_length_asymmetry_percent": num(b.step_length_asymmetry_percent),
+                "turns": a.turns.iter().filter(|t| t.end_s >= b.start_s && t.start_s <= b.end_s).count(),
+                "pelvis_cycle": b.pelvis.iter().map(|c| json!({"angle": c.angle, "cycles": c.cycles,
+                    "mean_deg": c.mean_deg.iter().map(|v| num(*v)).collect::<Vec<_>>(),
+                    "sd_deg": c.sd_deg.iter().map(|v| num(*v)).collect::<Vec<_>>()})).collect::<Vec<_>>()})
+        })
+        .collect();
+    let s = summary(a);
+    json!({
+        "format": "gait-analysis/1",
+        "input": input.file_name().map(|n| n.to_string_lossy().into_owned()),
+        "software": {"name": "gait-lab", "version": env!("CARGO_PKG_VERSION")},
+        "parameters": {"leg_length_m": config.parameters.leg_length_m, "step_length_factor": config.parameters.step_length_factor,
+            "orientation": config.orientation.algorithm.name(), "detector": config.detector},
+        "duration_s": a.duration_s,
+        "events": events,
+        "steps": steps,
+        "strides": strides,
+        "bouts": bouts_json,
+        "turns": a.turns,
+        "summary": {"n_bouts": a.bouts.len(), "n_steps": s.steps, "n_strides": s.strides, "walking_time_s": s.walking_s,
+            "cadence_steps_per_min": num(s.cadence), "walking_speed_mps": num(s.speed), "stride_length_m": num(s.stride_length),
+            "step_length_m": num(s.step_length), "step_time_s": num(s.step_time), "stride_time_s": num(s.stride_time),
+            "stance_percent": num(s.stance_percent), "swing_percent": num(100.0 - s.stance_percent),
+            "step_time_cv_percent": num(s.step_time_cv), "n_turns": a.turns.len()},
+    })
+}
+
+#[derive(Debug, Clone, Copy)]
+pub struct Summary {
+    pub steps: usize,
+    pub strides: usize,
+    pub walking_s: f64,
+    pub cadence: f64,
+    pub speed: f64,
+    pub stride_length: f64,
+    pub step_length: f64,
+    pub step_time: f64,
+    pub stride_time: f64,
+    pub stance_percent: f64,
+    pub step_time_cv: f64,
+}
+
+/// Over every step and stride of the reported bouts.
+pub fn summary(a: &Analysis) -> Summary {
+    let bouts: BTreeSet<u64> = a.bouts.iter().map(|b| b.index).collect();
+    let steps: Vec<_> = a.steps.iter().filter(|s| bouts.contains(&s.bout)).collect();
+    let strides: Vec<_> = a
+        .strides
+        .iter()
+        .filter(|s| bouts.contains(&s.bout))
+        .collect();
+    let step_time = Stat::of(steps.iter().map(|s| s.duration_s));
+    let stride_length = Stat::of(strides.iter().map(|s| s.length_m)).mean;
+    let stride_time = Stat::of(strides.iter().map(|s| s.duration_s)).mean;
+    Summary {
+        steps: steps.len(),
+        strides: strides.len(),
+        walking_s: a.bouts.iter().map(|b| b.end_s - b.start_s).sum(),
+        cadence: 60.0 / step_time.mean,
+        speed: stride_length / stride_time,
+        stride_length,
+        step_length: Stat::of(steps.iter().map(|s| s.length_m)).mean,
+        step_time: step_time.mean,
+        stride_time,
+        stance_percent: Stat::of(
+            strides
+                .iter()
+                .filter_map(|s| s.stance_s.map(|x| 100.0 * x / s.duration_s)),
+        )
+        .mean,
+        step_time_cv: 100.0 * step_time.sd / step_time.mean,
+    }
+}
+
+/// The thesis's table 4.3 in words: the session's parameters, left and right.
+pub fn table(a: &Analysis) -> String {
+    let mut s = String::new();
+    let bouts: BTreeSet<u64> = a.bouts.iter().map(|b| b.index).collect();
+    let steps: Vec<_> = a.steps.iter().filter(|s| bouts.contains(&s.bout)).collect();
+    let strides: Vec<_> = a
+        .strides
+        .iter()
+        .filter(|s| bouts.contains(&s.bout))
+        .collect();
+    let sum = summary(a);
+    let side_stat = |side: Side, f: &dyn Fn(&gait_parameter_estimator::Step) -> f64| {
+        Stat::of(steps.iter().filter(|s| s.side == side).map(|s| f(s)))
+    };
+    let stride_stat = |side: Side, f: &dyn Fn(&gait_parameter_estimator::Stride) -> Option<f64>| {
+        Stat::of(
+            strides
+                .iter()
+                .filter(|s| s.side == side)
+                .filter_map(|s| f(s)),
+        )
+    };
+    let fmt = |st: Stat, p: usize| {
+        if st.count == 0 {
+            "—".to_owned()
+        } else {
+            format!("{:.p$} ± {:.p$}", st.mean, st.sd)
+        }
+    };
+    let _ = writeln!(
+        s,
+        "{} walking bout(s), {} steps, {} strides, {:.1} s walking, {} turn(s)",
+        a.bouts.len(),
+        sum.steps,
+        sum.strides,
+        sum.walking_s,
+        a.turns.len()
+    );
+    let _ = writeln!(s, "{:<28} {:>18} {:>18}", "parameter", "left", "right");
+    let row = |s: &mut String, name: &str, l: String, r: String| {
+        let _ = writeln!(s, "{name:<28} {l:>18} {r:>18}");
+    };
+    row(
+        &mut s,
+        "step length (m)",
+        fmt(side_stat(Side::Left, &|x| x.length_m), 2),
+        fmt(side_stat(Side::Right, &|x| x.length_m), 2),
+    );
+    row(
+        &mut s,
+        "step time (s)",
+        fmt(side_stat(Side::Left, &|x| x.duration_s), 3),
+        fmt(side_stat(Side::Right, &|x| x.duration_s), 3),
+    );
+    row(
+        &mut s,
+        "stride length (m)",
+        fmt(stride_stat(Side::Left, &|x| Some(x.length_m)), 2),
+        fmt(stride_stat(Side::Right, &|x| Some(x.length_m)), 2),
+    );
+    row(
+        &mut s,
+        "stride time (s)",
+        fmt(stride_stat(Side::Left, &|x| Some(x.duration_s)), 3),
+        fmt(stride_stat(Side::Right, &|x| Some(x.duration_s)), 3),
+    );
+    row(
+        &mut s,
+        "stance (s)",
+        fmt(stride_stat(Side::Left, &|x| x.stance_s), 3),
+        fmt(stride_stat(Side::Right, &|x| x.stance_s), 3),
+    );
+    row(
+        &mut s,
+        "swing (s)",
+        fmt(stride_stat(Side::Left, &|x| x.swing_s), 3),
+        fmt(stride_stat(Side::Right, &|x| x.swing_s), 3),
+    );
+    row(
+        &mut s,
+        "double support (s)",
+        fmt(stride_stat(Side::Left, &|x| x.double_support_s), 3),
+        fmt(stride_stat(Side::Right, &|x| x.double_support_s), 3),
+    );
+    let f = |v: f64, p: usize| {
+        if v.is_finite() {
+            format!("{v:.p$}")
+        } else {
+            "—".to_owned()
+        }
+    };
+    let _ = writeln!(
+        s,
+        "cadence {} steps/min, walking speed {} m/s, stride length {} m, stance {} % / swing {} % of the cycle, step-time CV {} %",
+        f(sum.cadence, 1),
+        f(sum.speed, 2),
+        f(sum.stride_length, 2),
+        f(sum.stance_percent, 1),
+        f(100.0 - sum.stance_percent, 1),
+        f(sum.step_time_cv, 1)
+    );
+    s
+}
+
+fn write_csv(path: &Path, header: &[&str], rows: Vec<Vec<String>>) -> anyhow::Result<()> {
+    let mut w = csv::Writer::from_writer(Vec::new());
+    w.write_record(header)?;
+    for r in rows {
+        w.write_record(&r)?;
+    }
+    let bytes = w.into_inner().map_err(|e| anyhow::anyhow!("{e}"))?;
+    write_atomically(path, &bytes)
+}
+
+pub fn write_tables(a: &Analysis, dir: &Path) -> anyhow::Result<()> {
+    std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    let bouts: BTreeSet<u64> = a.bouts.iter().map(|b| b.index).collect();
+    let o = |v: Option<f64>| v.map_or(String::new(), |x| format!("{x:.4}"));
+    let f = |v: f64| {
+        if v.is_finite() {
+            format!("{v:.4}")
+        } else {
+            String::new()
+        }
+    };
+    write_csv(
+        &dir.join("events.csv"),
+        &["t_s", "type", "side", "bout"],
+        a.events
+            .iter()
+            .filter(|e| bouts.contains(&e.bout))
+            .map(|e| {
+                vec![
+                    f(e.t_s),
+                    kind(e.kind).into(),
+                    side(e.side).into(),
+                    e.bout.to_string(),
+                ]
+            })
+            .collect(),
+    )?;
+    write_csv(
+        &dir.join("steps.csv"),
+        &[
+            "start_s",
+            "end_s",
+            "side",
+            "duration_s",
+            "length_m",
+            "pelvis_excursion_m",
+            "bout",
+        ],
+        a.steps
+            .iter()
+            .filter(|s| bouts.contains(&s.bout))
+            .map(|s| {
+                vec![
+                    f(s.start_s),
+                    f(s.end_s),
+                    side(s.side).into(),
+                    f(s.duration_s),
+                    f(s.length_m),
+                    f(s.excursion_m),
+                    s.bout.to_string(),
+                ]
+            })
+            .collect(),
+    )?;
+    write_csv(
+        &dir.join("strides.csv"),
+        &[
+            "start_s",
+            "end_s",
+            "side",
+            "length_m",
+            "duration_s",
+            "speed_mps",
+            "stance_s",
+            "swing_s",
+            "double_support_s",
+            "bout",
+        ],
+        a.strides
+            .iter()
+            .filter(|s| bouts.contains(&s.bout))
+            .map(|s| {
+                vec![
+                    f(s.start_s),
+                    f(s.end_s),
+                    side(s.side).into(),
+                    f(s.length_m),
+                    f(s.duration_s),
+                    f(s.speed_mps),
+                    o(s.stance_s),
+                    o(s.swing_s),
+                    o(s.double_support_s),
+                    s.bout.to_string(),
+                ]
+            })
+            .collect(),
+    )?;
+    write_csv(
+        &dir.join("bouts.csv"),
+        &[
+            "index",
+            "start_s",
+            "end_s",
+            "n_steps",
+            "cadence_steps_per_min",
+            "walking_speed_mps",
+            "stride_length_m",
+            "step_time_cv_percent",
+        ],
+        a.bouts
+            .iter()
+            .map(|b| {
+                vec![
+                    b.index.to_string(),
+                    f(b.start_s),
+                    f(b.end_s),
+                    b.n_steps.to_string(),
+                    f(b.cadence_steps_per_min),
+                    f(b.walking_speed_mps),
+                    f(b.stride_length_m.mean),
+                    f(b.step_time_cv_percent),
+                ]
+            })
+            .collect(),
+    )?;
+    Ok(())
+}
+
+pub fn run(args: &AnalyzeArgs) -> anyhow::Result<String> {
+    let config = config(args)?;
+    let analysis = analyze_file(&args.input, args.axes.as_ref(), args.filter.fs, &config)?;
+    if let Some(path) = &args.json {
+        let json = to_json(&analysis, &args.input, &config);
+        write_atomically(path, &serde_json::to_vec_pretty(&json)?)?;
+    }
+    if let Some(dir) = &args.csv {
+        write_tables(&analysis, dir)?;
+    }
+    Ok(table(&analysis))
+}

@@ -1,0 +1,513 @@
+//! `gait analyze-eval`: `gait analyze`'s pipeline on recordings with a gait reference (the
+//! mobgap-lab format: `*.imu.csv` + `*.reference.json` with INDIP and Stereophoto walking bouts),
+//! scored per trial and overall.
+//!
+//! Matching: a detected contact and a reference contact match when they are within ±0.25 s
+//! (Mobilise-D's 0.5 s window centred on the reference), one to one, closest pairs first; only
+//! detections within a reference bout (±0.5 s) count, since the references annotate walking bouts
+//! only. A stride matches when its start and end contacts both match. A bout matches the
+//! reference bout it overlaps most.
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, bail};
+use gait_event_detector::{EventKind, Side};
+use gait_import::AxisMap;
+
+use crate::analyze::{AnalyzeArgs, analyze_file, config};
+use crate::pipeline::Analysis;
+
+pub const TOLERANCE_S: f64 = 0.25;
+
+#[derive(clap::Args, Debug, Clone)]
+pub struct EvalArgs {
+    /// Folder with *.imu.csv and *.reference.json (e.g. ../shared/data/mobgap-lab)
+    #[arg(default_value = "../shared/data/mobgap-lab")]
+    pub dir: PathBuf,
+    /// Sensor axes of the recordings [default: the mobgap convention]
+    #[arg(long, default_value = "x=up,y=right,z=forward")]
+    pub axes: AxisMap,
+    /// Step-length multiplier (default: the analysis default)
+    #[arg(long)]
+    pub step_factor: Option<f64>,
+    /// Write every figure as JSON
+    #[arg(long)]
+    pub json: Option<PathBuf>,
+}
+
+#[derive(Debug, Clone, serde::Deserialize)]
+struct Contact {
+    t_s: Option<f64>,
+    side: String,
+}
+
+#[derive(Debug, Clone, serde::Deserialize)]
+struct RefStride {
+    start_s: Option<f64>,
+    end_s: Option<f64>,
+    length_m: Option<f64>,
+    duration_s: Option<f64>,
+    speed_mps: Option<f64>,
+    stance_s: Option<f64>,
+    swing_s: Option<f64>,
+}
+
+#[derive(Debug, Clone, serde::Deserialize)]
+struct RefBout {
+    start_s: f64,
+    end_s: f64,
+    cadence_steps_per_min: Option<f64>,
+    walking_speed_mps: Option<f64>,
+    avg_stride_length_m: Option<f64>,
+    #[serde(default)]
+    initial_contacts: Vec<Contact>,
+    #[serde(default)]
+    final_contacts: Vec<Contact>,
+    #[serde(default)]
+    strides: Vec<RefStride>,
+}
+
+#[derive(Debug, Clone, Default, serde::Serialize)]
+pub struct Detection {
+    pub tp: usize,
+    pub fp: usize,
+    pub fn_: usize,
+    pub abs_error_s: Vec<f64>,
+    pub error_s: Vec<f64>,
+    pub side_correct: usize,
+    pub side_checked: usize,
+}
+
+impl Detection {
+    pub fn precision(&self) -> f64 {
+        self.tp as f64 / (self.tp + self.fp) as f64
+    }
+    pub fn recall(&self) -> f64 {
+        self.tp as f64 / (self.tp + self.fn_) as f64
+    }
+    pub fn f1(&self) -> f64 {
+        2.0 * self.tp as f64 / (2 * self.tp + self.fp + self.fn_) as f64
+    }
+    pub fn timing_ms(&self) -> f64 {
+        1000.0 * mean(&self.abs_error_s)
+    }
+    pub fn lr_accuracy(&self) -> f64 {
+        self.side_correct as f64 / self.side_checked as f64
+    }
+    fn add(&mut self, o: &Detection) {
+        self.tp += o.tp;
+        self.fp += o.fp;
+        self.fn_ += o.fn_;
+        self.abs_error_s.extend(&o.abs_error_s);
+        self.error_s.extend(&o.error_s);
+        self.side_correct += o.side_correct;
+        self.side_checked += o.side_checked;
+    }
+}
+
+/// Errors (ours − reference) of one quantity over matched pairs.
+#[derive(Debug, Clone, Default, serde::Serialize)]
+pub struct Errors {
+    pub errors: Vec<f64>,
+    pub reference: Vec<f64>,
+}
+
+impl Errors {
+    fn push(&mut self, ours: f64, reference: Option<f64>) {
+        if let Some(r) = reference
+            && ours.is_finite()
+            && r.is_finite()
+        {
+            self.errors.push(ours - r);
+            self.reference.push(r);
+        }
+    }
+    pub fn mae(&self) -> f64 {
+        mean(&self.errors.iter().map(|e| e.abs()).collect::<Vec<_>>())
+    }
+    pub fn bias(&self) -> f64 {
+        mean(&self.errors)
+    }
+    fn add(&mut self, o: &Errors) {
+        self.errors.extend(&o.errors);
+        self.reference.extend(&o.reference);
+    }
+}
+
+fn mean(x: &[f64]) -> f64 {
+    if x.is_empty() {
+        f64::NAN
+    } else {
+        x.iter().sum::<f64>() / x.len() as f64
+    }
+}
+
+#[derive(Debug, Clone, Default, serde::Serialize)]
+pub struct Score {
+    pub initial_contacts: Detection,
+    pub final_contacts: Detection,
+    pub stride_length_m: Errors,
+    pub stride_duration_s: Errors,
+    pub stride_speed_mps: Errors,
+    pub stance_s: Errors,
+    pub swing_s: Errors,
+    pub bout_cadence_spm: Errors,
+    pub bout_speed_mps: Errors,
+    pub bout_stride_length_m: Errors,
+    pub bouts_reference: usize,
+    pub bouts_matched: usize,
+}
+
+impl Score {
+    fn add(&mut self, o: &Score) {
+        self.initial_contacts.add(&o.initial_contacts);
+        self.final_contacts.add(&o.final_contacts);
+        for (a, b) in [
+            (&mut self.stride_length_m, &o.stride_length_m),
+            (&mut self.stride_duration_s, &o.stride_duration_s),
+            (&mut self.stride_speed_mps, &o.stride_speed_mps),
+            (&mut self.stance_s, &o.stance_s),
+            (&mut self.swing_s, &o.swing_s),
+            (&mut self.bout_cadence_spm, &o.bout_cadence_spm),
+            (&mut self.bout_speed_mps, &o.bout_speed_mps),
+            (&mut self.bout_stride_length_m, &o.bout_stride_length_m),
+        ] {
+            a.add(b);
+        }
+        self.bouts_reference += o.bouts_reference;
+        self.bouts_matched += o.bouts_matched;
+    }
+}
+
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct TrialScore {
+    pub trial: String,
+    pub system: String,
+    pub score: Score,
+}
+
+fn parse_side(s: &str) -> Side {
+    match s {
+        "left" => Side::Left,
+        "right" => Side::Right,
+        _ => Side::Unknown,
+    }
+}
+
+/// One-to-one matching of detected to reference times within the tolerance, closest first.
+fn match_times(ours: &[f64], reference: &[f64]) -> Vec<(usize, usize)> {
+    let mut pairs: Vec<(f64, usize, usize)> = Vec::new();
+    for (i, a) in ours.iter().enumerate() {
+        for (j, b) in reference.iter().enumerate() {
+            let d = (a - b).abs();
+            if d <= TOLERANCE_S {
+                pairs.push((d, i, j));
+            }
+        }
+    }
+    pairs.sort_by(|x, y| x.0.total_cmp(&y.0));
+    let (mut used_a, mut used_b) = (vec![false; ours.len()], vec![false; reference.len()]);
+    let mut out = Vec::new();
+    for (_, i, j) in pairs {
+        if !used_a[i] && !used_b[j] {
+            used_a[i] = true;
+            used_b[j] = true;
+            out.push((i, j));
+        }
+    }
+    out
+}
+
+fn score_contacts(
+    a: &Analysis,
+    kind: EventKind,
+    bouts: &[RefBout],
+    reference: &[Contact],
+) -> Detection {
+    let reported: std::collections::BTreeSet<u64> = a.bouts.iter().map(|b| b.index).collect();
+    let ours: Vec<(f64, Side)> = a
+        .events
+        .iter()
+        .filter(|e| e.kind == kind && reported.contains(&e.bout))
+        .filter(|e| {
+            bouts
+                .iter()
+                .any(|b| e.t_s >= b.start_s - 0.5 && e.t_s <= b.end_s + 0.5)
+        })
+        .map(|e| (e.t_s, e.side))
+        .collect();
+    let times: Vec<f64> = ours.iter().map(|o| o.0).collect();
+    let reference: Vec<&Contact> = reference.iter().filter(|c| c.t_s.is_some()).collect();
+    let ref_times: Vec<f64> = reference.iter().filter_map(|c| c.t_s).collect();
+    let pairs = match_times(&times, &ref_times);
+    let mut d = Detection {
+        tp: pairs.len(),
+        fp: ours.len() - pairs.len(),
+        fn_: reference.len() - pairs.len(),
+        ..Default::default()
+    };
+    for (i, j) in pairs {
+        let e = times[i] - ref_times[j];
+        d.error_s.push(e);
+        d.abs_error_s.push(e.abs());
+        let (o, r) = (ours[i].1, parse_side(&reference[j].side));
+        if o != Side::Unknown && r != Side::Unknown {
+            d.side_checked += 1;
+            if o == r {
+                d.side_correct += 1;
+            }
+        }
+    }
+    d
+}
+
+fn score(a: &Analysis, bouts: &[RefBout]) -> Score {
+    let ics: Vec<Contact> = bouts
+        .iter()
+        .flat_map(|b| b.initial_contacts.clone())
+        .collect();
+    let fcs: Vec<Contact> = bouts
+        .iter()
+        .flat_map(|b| b.final_contacts.clone())
+        .collect();
+    let mut s = Score {
+        initial_contacts: score_contacts(a, EventKind::InitialContact, bouts, &ics),
+        final_contacts: score_contacts(a, EventKind::FinalContact, bouts, &fcs),
+        bouts_reference: bouts.len(),
+        ..Default::default()
+    };
+    let reported: std::collections::BTreeSet<u64> = a.bouts.iter().map(|b| b.index).collect();
+    let strides: Vec<_> = a
+        .strides
+        .iter()
+        .filter(|x| reported.contains(&x.bout))
+        .collect();
+    for r in bouts.iter().flat_map(|b| &b.strides) {
+        let (Some(start), Some(end)) = (r.start_s, r.end_s) else {
+            continue;
+        };
+        let m = strides
+            .iter()
+            .filter(|o| {
+                (o.start_s - start).abs() <= TOLERANCE_S && (o.end_s - end).abs() <= TOLERANCE_S
+            })
+            .min_by(|x, y| {
+                let dx = (x.start_s - start).abs() + (x.end_s - end).abs();
+                let dy = (y.start_s - start).abs() + (y.end_s - end).abs();
+                dx.total_cmp(&dy)
+            });
+        if let Some(o) = m {
+            s.stride_length_m.push(o.length_m, r.length_m);
+            s.stride_duration_s.push(o.duration_s, r.duration_s);
+            s.stride_speed_mps.push(o.speed_mps, r.speed_mps);
+            s.stance_s.push(o.stance_s.unwrap_or(f64::NAN), r.stance_s);
+            s.swing_s.push(o.swing_s.unwrap_or(f64::NAN), r.swing_s);
+        }
+    }
+    for r in bouts {
+        let best = a
+            .bouts
+            .iter()
+            .map(|o| {
+                (
+                    o,
+                    (o.end_s.min(r.end_s) - o.start_s.max(r.start_s)).max(0.0),
+                )
+            })
+            .filter(|(_, overlap)| *overlap > 0.0)
+            .max_by(|x, y| x.1.total_cmp(&y.1));
+        if let Some((o, _)) = best {
+            s.bouts_matched += 1;
+            s.bout_cadence_spm
+                .push(o.cadence_steps_per_min, r.cadence_steps_per_min);
+            s.bout_speed_mps
+                .push(o.walking_speed_mps, r.walking_speed_mps);
+            s.bout_stride_length_m
+                .push(o.stride_length_m.mean, r.avg_stride_length_m);
+        }
+    }
+    s
+}
+
+pub fn evaluate(args: &EvalArgs) -> anyhow::Result<Vec<TrialScore>> {
+    let mut trials: Vec<PathBuf> = std::fs::read_dir(&args.dir)
+        .with_context(|| format!("cannot read {}", args.dir.display()))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.to_string_lossy().ends_with(".reference.json"))
+        .collect();
+    trials.sort();
+    if trials.is_empty() {
+        bail!("{}: no *.reference.json files", args.dir.display());
+    }
+    let results = std::thread::scope(|scope| {
+        let handles: Vec<_> = trials
+            .iter()
+            .map(|t| scope.spawn(|| evaluate_trial(t, args)))
+            .collect();
+        handles
+            .into_iter()
+            .map(|h| {
+                h.join()
+                    .unwrap_or_else(|_| bail!("evaluation thread failed"))
+            })
+            .collect::<anyhow::Result<Vec<_>>>()
+    })?;
+    let results: Vec<TrialScore> = results.into_iter().flatten().collect();
+    if let Some(path) = &args.json {
+        gait_orientation_filter::offline::write_atomically(
+            path,
+            &serde_json::to_vec_pretty(&results)?,
+        )?;
+    }
+    Ok(results)
+}
+
+fn evaluate_trial(reference: &Path, args: &EvalArgs) -> anyhow::Result<Vec<TrialScore>> {
+    let name = reference
+        .file_name()
+        .map(|n| {
+            n.to_string_lossy()
+                .trim_end_matches(".reference.json")
+                .to_owned()
+        })
+        .unwrap_or_default();
+    let imu = reference.with_file_name(format!("{name}.imu.csv"));
+    let text = std::fs::read_to_string(reference)
+        .with_context(|| format!("cannot read {}", reference.display()))?;
+    // Written by Python's json: NaN for missing values, which strict JSON has no word for.
+    let text = text.replace(": NaN", ": null");
+    let json: serde_json::Value = serde_json::from_str(&text)
+        .with_context(|| format!("{} is not JSON", reference.display()))?;
+    let leg = json["participant"]["sensor_height_m"]
+        .as_f64()
+        .unwrap_or(0.9);
+    let mut analyze = AnalyzeArgs {
+        input: imu.clone(),
+        axes: Some(args.axes),
+        leg_length: leg,
+        step_factor: gait_parameter_estimator::EstimatorParams::default().step_length_factor,
+        json: None,
+        csv: None,
+        filter: default_filter(),
+    };
+    if let Some(k) = args.step_factor {
+        analyze.step_factor = k;
+    }
+    let config = config(&analyze)?;
+    let analysis = analyze_file(&imu, Some(&args.axes), None, &config)?;
+    let mut out = Vec::new();
+    for system in ["INDIP", "Stereophoto"] {
+        let bouts: Vec<RefBout> = match json["systems"]
+            .get(system)
+            .and_then(|s| s.get("walking_bouts"))
+        {
+            Some(v) => serde_json::from_value(v.clone())
+                .with_context(|| format!("{}: {system} walking bouts", reference.display()))?,
+            None => continue,
+        };
+        if bouts.is_empty() {
+            continue;
+        }
+        out.push(TrialScore {
+            trial: name.clone(),
+            system: system.into(),
+            score: score(&analysis, &bouts),
+        });
+    }
+    Ok(out)
+}
+
+fn default_filter() -> gait_orientation_filter::offline::FilterArgs {
+    use clap::Parser;
+    #[derive(clap::Parser)]
+    struct Defaults {
+        #[command(flatten)]
+        filter: gait_orientation_filter::offline::FilterArgs,
+    }
+    Defaults::parse_from(["defaults"]).filter
+}
+
+pub fn format_table(results: &[TrialScore]) -> String {
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "{:<22} {:<11} {:>5} {:>5} {:>5} {:>6} {:>5} {:>6} {:>5} | {:>7} {:>7} {:>7} {:>7} {:>7} | {:>6} {:>6} {:>6}",
+        "trial",
+        "reference",
+        "IC P",
+        "IC R",
+        "IC F1",
+        "IC ms",
+        "FC F1",
+        "FC ms",
+        "L/R",
+        "SL m",
+        "dur s",
+        "v m/s",
+        "stance",
+        "swing",
+        "cad",
+        "WS",
+        "SLbout"
+    );
+    let f = |v: f64, p: usize| {
+        if v.is_finite() {
+            format!("{v:.p$}")
+        } else {
+            "-".into()
+        }
+    };
+    let row = |s: &mut String, trial: &str, system: &str, sc: &Score| {
+        let (i, fc) = (&sc.initial_contacts, &sc.final_contacts);
+        let _ = writeln!(
+            s,
+            "{:<22} {:<11} {:>5} {:>5} {:>5} {:>6} {:>5} {:>6} {:>5} | {:>7} {:>7} {:>7} {:>7} {:>7} | {:>6} {:>6} {:>6}",
+            trial,
+            system,
+            f(i.precision(), 2),
+            f(i.recall(), 2),
+            f(i.f1(), 2),
+            f(i.timing_ms(), 0),
+            f(fc.f1(), 2),
+            f(fc.timing_ms(), 0),
+            f(i.lr_accuracy(), 2),
+            f(sc.stride_length_m.mae(), 3),
+            f(sc.stride_duration_s.mae(), 3),
+            f(sc.stride_speed_mps.mae(), 3),
+            f(sc.stance_s.mae(), 3),
+            f(sc.swing_s.mae(), 3),
+            f(sc.bout_cadence_spm.mae(), 1),
+            f(sc.bout_speed_mps.mae(), 3),
+            f(sc.bout_stride_length_m.mae(), 3)
+        );
+    };
+    for r in results {
+        row(&mut s, &r.trial, &r.system, &r.score);
+    }
+    for system in ["INDIP", "Stereophoto"] {
+        let mut all = Score::default();
+        for r in results.iter().filter(|r| r.system == system) {
+            all.add(&r.score);
+        }
+        row(&mut s, "ALL (pooled)", system, &all);
+        let _ = writeln!(
+            s,
+            "  {system}: bias (ours − reference): stride length {} m, stride duration {} s, speed {} m/s, stance {} s, swing {} s; bout cadence {} steps/min, speed {} m/s; IC timing bias {} ms; bouts matched {}/{}",
+            f(all.stride_length_m.bias(), 3),
+            f(all.stride_duration_s.bias(), 3),
+            f(all.stride_speed_mps.bias(), 3),
+            f(all.stance_s.bias(), 3),
+            f(all.swing_s.bias(), 3),
+            f(all.bout_cadence_spm.bias(), 1),
+            f(all.bout_speed_mps.bias(), 3),
+            f(1000.0 * mean(&all.initial_contacts.error_s), 0),
+            all.bouts_matched,
+            all.bouts_reference
+        );
+    }
+    let _ = writeln!(
+        s,
+        "MAE columns: SL/dur/v/stance/swing per matched stride; cad/WS/SLbout per matched bout. Contacts matched within ±{TOLERANCE_S} s."
+    );
+    s
+}

@@ -1,0 +1,124 @@
+//! The whole chain in process: orientation → events → parameters, sample by sample through the
+//! same cores the nodes run (so a live session and `gait analyze` of its recording agree).
+use gait_event_detector::{
+    Detection, DetectorParams, EventDetector, GaitEvent, MotionSample, Turn,
+};
+use gait_orientation_filter::estimator::{
+    Estimate, EstimatorConfig, ImuSample, OrientationEstimator,
+};
+use gait_orientation_filter::quat;
+use gait_parameter_estimator::estimator::Output;
+use gait_parameter_estimator::{
+    Bout, EstimatorParams, ParameterEstimator, PelvisSample, Step, Stride,
+};
+
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct AnalysisConfig {
+    pub orientation: EstimatorConfig,
+    pub detector: DetectorParams,
+    pub parameters: EstimatorParams,
+}
+
+#[derive(Debug, Clone, Default, serde::Serialize)]
+pub struct Analysis {
+    pub samples: usize,
+    pub duration_s: f64,
+    pub events: Vec<GaitEvent>,
+    pub turns: Vec<Turn>,
+    pub steps: Vec<Step>,
+    pub strides: Vec<Stride>,
+    pub bouts: Vec<Bout>,
+}
+
+/// The pelvis's motion as the event detector and the estimator read it.
+pub fn motion(e: &Estimate) -> (MotionSample, PelvisSample) {
+    let yaw_rate = quat::rotate(&e.q, &e.gyr).z;
+    let (roll, pitch, yaw) = quat::euler_zyx(&e.q);
+    (
+        MotionSample {
+            t_s: e.t_s,
+            vertical_acc_mps2: e.earth_acc.z,
+            yaw_rate_radps: yaw_rate,
+        },
+        PelvisSample {
+            t_s: e.t_s,
+            vertical_acc_mps2: e.earth_acc.z,
+            angles_deg: [roll.to_degrees(), pitch.to_degrees(), yaw.to_degrees()],
+        },
+    )
+}
+
+pub struct Pipeline {
+    orientation: OrientationEstimator,
+    detector: EventDetector,
+    estimator: ParameterEstimator,
+    pub analysis: Analysis,
+}
+
+impl Pipeline {
+    pub fn new(config: &AnalysisConfig) -> Self {
+        Pipeline {
+            orientation: OrientationEstimator::new(config.orientation.clone()),
+            detector: EventDetector::new(config.detector),
+            estimator: ParameterEstimator::new(config.parameters),
+            analysis: Analysis::default(),
+        }
+    }
+
+    pub fn push(&mut self, s: ImuSample) {
+        self.analysis.samples += 1;
+        self.analysis.duration_s = s.t_s;
+        let estimates = self.orientation.push(s);
+        self.feed(estimates);
+    }
+
+    fn feed(&mut self, estimates: Vec<Estimate>) {
+        for e in estimates {
+            let (m, p) = motion(&e);
+            self.estimator.push_sample(p);
+            let detections = self.detector.push(m);
+            self.detections(detections);
+        }
+    }
+
+    fn detections(&mut self, detections: Vec<Detection>) {
+        for d in detections {
+            match d {
+                Detection::Event(e) => {
+                    self.analysis.events.push(e);
+                    let outputs = self.estimator.push_event(e);
+                    self.outputs(outputs);
+                }
+                Detection::Turn(t) => self.analysis.turns.push(t),
+            }
+        }
+    }
+
+    fn outputs(&mut self, outputs: Vec<Output>) {
+        for o in outputs {
+            match o {
+                Output::Step(s) => self.analysis.steps.push(s),
+                Output::Stride(s) => self.analysis.strides.push(s),
+                Output::Bout(b) => self.analysis.bouts.push(b),
+            }
+        }
+    }
+
+    pub fn finish(mut self) -> Analysis {
+        let rest = self.orientation.finish();
+        self.feed(rest);
+        let detections = self.detector.finish();
+        self.detections(detections);
+        let outputs = self.estimator.finish();
+        self.outputs(outputs);
+        self.analysis
+    }
+}
+
+pub fn analyze(config: &AnalysisConfig, samples: &[ImuSample]) -> Analysis {
+    let mut p = Pipeline::new(config);
+    for s in samples {
+        p.push(*s);
+    }
+    p.finish()
+}

@@ -1,0 +1,479 @@
+//! The event-detector core: walking detection, initial and final contacts, left/right and turns
+//! from the pelvis's earth-frame vertical acceleration and yaw rate. Sans-IO and streaming: it
+//! decides the events of each 0.5 s interval once 2 s of samples after it have arrived, so a live
+//! event is published 2.0–2.5 s after it happened, and the offline run (the same core fed the
+//! whole record) gives the same events.
+//!
+//! Method (McCamley et al. 2012, with its parameters in seconds and adapted to the cadence as
+//! Caramia et al. 2019 propose): the vertical acceleration is smoothed with a Gaussian of σ = 20 %
+//! of the current step period (McCamley's gaus1 CWT of the integrated signal is this smoothing;
+//! the thesis's scale 70 at 238 Hz is σ = 0.21 s, 38 % of a 0.55 s step); initial contacts are its
+//! maxima (upward acceleration peak of the heel strike), final contacts the steepest descent
+//! (minimum of the derivative of the signal smoothed once more) between two contacts. The step
+//! period comes from the autocorrelation over 3 s; contacts are kept only where that window is
+//! walking (periodic and active). The side is the sign of the band-passed yaw rate at the contact
+//! (McCamley's method: the pelvis turns toward the leading... right when > 0).
+use std::collections::VecDeque;
+
+use crate::signal;
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MotionSample {
+    pub t_s: f64,
+    /// Earth-frame vertical acceleration without gravity, up positive, m/s².
+    pub vertical_acc_mps2: f64,
+    /// Angular velocity about the earth's vertical, rad/s (positive = turning left).
+    pub yaw_rate_radps: f64,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EventKind {
+    InitialContact,
+    FinalContact,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Side {
+    Left,
+    Right,
+    Unknown,
+}
+
+impl Side {
+    pub fn opposite(self) -> Side {
+        match self {
+            Side::Left => Side::Right,
+            Side::Right => Side::Left,
+            Side::Unknown => Side::Unknown,
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct GaitEvent {
+    pub t_s: f64,
+    #[serde(rename = "type")]
+    pub kind: EventKind,
+    pub side: Side,
+    pub bout: u64,
+    pub index: u64,
+    /// Step period (s) the detector was using around this event.
+    pub step_period_s: f64,
+    /// Time (of the samples) at which the event was decided.
+    pub decided_at_s: f64,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct Turn {
+    pub index: u64,
+    pub start_s: f64,
+    pub end_s: f64,
+    /// Signed angle about the vertical, degrees (positive = to the left).
+    pub angle_deg: f64,
+    pub peak_rate_dps: f64,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Detection {
+    Event(GaitEvent),
+    Turn(Turn),
+}
+
+#[derive(Debug, Clone, Copy, serde::Serialize)]
+pub struct DetectorParams {
+    /// Interval decided at a time.
+    pub hop_s: f64,
+    /// Samples needed after an interval before it is decided (the live latency).
+    pub lookahead_s: f64,
+    /// Window of the walking/period analysis.
+    pub frame_s: f64,
+    /// Step periods considered (cadence 50–200 steps/min).
+    pub min_step_s: f64,
+    pub max_step_s: f64,
+    /// Band-pass of the walking analysis: Gaussian σ of the smoothing and of the removed trend.
+    pub band_low_s: f64,
+    pub band_trend_s: f64,
+    /// Walking needs this standard deviation of the band-passed vertical acceleration over the frame…
+    pub min_activity_mps2: f64,
+    /// …and this normalised autocorrelation at the step period.
+    pub min_periodicity: f64,
+    /// Gaussian σ as a fraction of the step period, and its bounds.
+    pub smoothing_fraction: f64,
+    pub min_smoothing_s: f64,
+    pub max_smoothing_s: f64,
+    /// The initial contact is the steepest rise within this time before the acceleration peak.
+    pub onset_window_s: f64,
+    /// A contact's prominence, as a fraction of the smoothed signal's standard deviation.
+    pub prominence_fraction: f64,
+    /// A longer pause than this between contacts ends the walking bout.
+    pub max_break_s: f64,
+    /// Band-pass of the yaw rate for the side: Gaussian σ of the smoothing and of the trend.
+    pub side_smoothing_s: f64,
+    pub side_trend_s: f64,
+    /// Turns (El-Gohary et al. 2014, as in mobgap's TdElGohary).
+    pub turn_smoothing_s: f64,
+    pub turn_min_peak_dps: f64,
+    pub turn_bound_dps: f64,
+    pub turn_min_s: f64,
+    pub turn_max_s: f64,
+    pub turn_min_angle_deg: f64,
+}
+
+impl Default for DetectorParams {
+    fn default() -> Self {
+        DetectorParams {
+            hop_s: 0.5,
+            lookahead_s: 2.0,
+            frame_s: 3.0,
+            min_step_s: 0.3,
+            max_step_s: 1.2,
+            band_low_s: 0.05,
+            band_trend_s: 0.3,
+            min_activity_mps2: 0.1,
+            min_periodicity: 0.3,
+            smoothing_fraction: 0.1,
+            min_smoothing_s: 0.03,
+            max_smoothing_s: 0.25,
+            onset_window_s: 0.25,
+            prominence_fraction: 0.25,
+            max_break_s: 3.0,
+            side_smoothing_s: 0.1,
+            side_trend_s: 1.0,
+            turn_smoothing_s: 0.3,
+            turn_min_peak_dps: 15.0,
+            turn_bound_dps: 5.0,
+            turn_min_s: 0.5,
+            turn_max_s: 10.0,
+            turn_min_angle_deg: 45.0,
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy)]
+struct LastContact {
+    t_s: f64,
+    side: Side,
+}
+
+#[derive(Debug, Clone, Copy)]
+struct OpenTurn {
+    start_s: f64,
+    last_s: f64,
+    angle_rad: f64,
+    peak_dps: f64,
+}
+
+#[derive(Debug, Default, Clone, Copy, serde::Serialize)]
+pub struct DetectorCounters {
+    pub samples: u64,
+    pub skipped_non_finite: u64,
+    pub walking_hops: u64,
+    pub hops: u64,
+    pub initial_contacts: u64,
+    pub final_contacts: u64,
+    pub turns: u64,
+}
+
+pub struct EventDetector {
+    p: DetectorParams,
+    buffer: VecDeque<MotionSample>,
+    fs: Option<f64>,
+    t0: Option<f64>,
+    /// Start of the next interval to decide.
+    next_s: f64,
+    last_ic: Option<LastContact>,
+    fc_candidates: Vec<(f64, f64)>,
+    bout: u64,
+    event_index: u64,
+    turn: Option<OpenTurn>,
+    turn_index: u64,
+    pub counters: DetectorCounters,
+}
+
+impl EventDetector {
+    pub fn new(p: DetectorParams) -> Self {
+        EventDetector {
+            p,
+            buffer: VecDeque::new(),
+            fs: None,
+            t0: None,
+            next_s: 0.0,
+            last_ic: None,
+            fc_candidates: Vec::new(),
+            bout: 0,
+            event_index: 0,
+            turn: None,
+            turn_index: 0,
+            counters: DetectorCounters::default(),
+        }
+    }
+
+    pub fn params(&self) -> &DetectorParams {
+        &self.p
+    }
+
+    pub fn push(&mut self, s: MotionSample) -> Vec<Detection> {
+        if !(s.t_s.is_finite() && s.vertical_acc_mps2.is_finite() && s.yaw_rate_radps.is_finite())
+            || self.buffer.back().is_some_and(|b| s.t_s <= b.t_s)
+        {
+            self.counters.skipped_non_finite += 1;
+            return Vec::new();
+        }
+        self.counters.samples += 1;
+        if self.t0.is_none() {
+            self.t0 = Some(s.t_s);
+            self.next_s = s.t_s;
+        }
+        self.buffer.push_back(s);
+        if self.fs.is_none() {
+            if self.buffer.len() < 16 {
+                return Vec::new();
+            }
+            let mut dts: Vec<f64> = self
+                .buffer
+                .iter()
+                .zip(self.buffer.iter().skip(1))
+                .map(|(a, b)| b.t_s - a.t_s)
+                .collect();
+            dts.sort_by(f64::total_cmp);
+            self.fs = Some(1.0 / dts[dts.len() / 2]);
+        }
+        let mut out = Vec::new();
+        while s.t_s >= self.next_s + self.p.hop_s + self.p.lookahead_s {
+            let (a, b) = (self.next_s, self.next_s + self.p.hop_s);
+            self.decide(a, b, s.t_s, &mut out);
+            self.next_s = b;
+        }
+        out
+    }
+
+    /// Ends the input: decides the remaining intervals with the samples there are.
+    pub fn finish(&mut self) -> Vec<Detection> {
+        let mut out = Vec::new();
+        let Some(last) = self.buffer.back().map(|s| s.t_s) else {
+            return out;
+        };
+        if self.fs.is_none() && self.buffer.len() >= 3 {
+            let n = self.buffer.len() as f64 - 1.0;
+            self.fs = Some(n / (last - self.buffer[0].t_s));
+        }
+        if self.fs.is_none() {
+            return out;
+        }
+        while self.next_s <= last {
+            let (a, b) = (self.next_s, self.next_s + self.p.hop_s);
+            self.decide(a, b, last, &mut out);
+            self.next_s = b;
+        }
+        if let Some(turn) = self.turn.take() {
+            self.close_turn(turn, &mut out);
+        }
+        out
+    }
+
+    fn decide(&mut self, a: f64, b: f64, now: f64, out: &mut Vec<Detection>) {
+        let p = self.p;
+        let Some(fs) = self.fs else { return };
+        // Keep what the analysis of [a, b) can reach: frame, kernels and prominence windows.
+        let keep_from = a - (p.frame_s / 2.0 + 2.0 * p.max_step_s);
+        while self.buffer.front().is_some_and(|s| s.t_s < keep_from) {
+            self.buffer.pop_front();
+        }
+        self.counters.hops += 1;
+        let buf: Vec<MotionSample> = self.buffer.iter().copied().collect();
+        let t: Vec<f64> = buf.iter().map(|s| s.t_s).collect();
+        let av: Vec<f64> = buf.iter().map(|s| s.vertical_acc_mps2).collect();
+        let yaw: Vec<f64> = buf.iter().map(|s| s.yaw_rate_radps).collect();
+        let index = |time: f64| t.partition_point(|&x| x < time);
+        let (ia, ib) = (index(a), index(b));
+
+        self.turns(&t, &yaw, fs, ia, ib, out);
+
+        // Walking and step period over the frame centred on the interval.
+        let centre = (a + b) / 2.0;
+        let (fa, fb) = (
+            index(centre - p.frame_s / 2.0),
+            index(centre + p.frame_s / 2.0),
+        );
+        // Band-pass ~0.5–3 Hz (Iluz et al. 2014's walking band) as a difference of Gaussians.
+        let band: Vec<f64> = {
+            let lo = signal::gaussian(&av[fa..fb], p.band_low_s * fs);
+            let trend = signal::gaussian(&av[fa..fb], p.band_trend_s * fs);
+            lo.iter().zip(&trend).map(|(a, b)| a - b).collect()
+        };
+        let frame = &band[..];
+        let lags = (p.min_step_s * fs).round() as usize..=(p.max_step_s * fs).round() as usize;
+        let period = signal::dominant_period(frame, lags);
+        let activity = signal::std(frame);
+        let walking =
+            period.is_some_and(|(_, r)| r >= p.min_periodicity) && activity >= p.min_activity_mps2;
+        if !walking {
+            return;
+        }
+        self.counters.walking_hops += 1;
+        let step_period_s = period.map_or(0.55, |(lag, _)| lag as f64 / fs);
+        let sigma =
+            (p.smoothing_fraction * step_period_s).clamp(p.min_smoothing_s, p.max_smoothing_s) * fs;
+        let smooth = signal::gaussian(&av, sigma);
+        let rise = signal::derivative(&smooth);
+        let descent = signal::derivative(&signal::gaussian(&smooth, sigma));
+        let prominence = p.prominence_fraction * signal::std(&smooth[fa..fb]);
+        let step = (step_period_s * fs).round() as usize;
+        let near = (0.4 * step_period_s * fs).round().max(1.0) as usize;
+
+        let side_signal: Vec<f64> = {
+            let short = signal::gaussian(&yaw, p.side_smoothing_s * fs);
+            let trend = signal::gaussian(&yaw, p.side_trend_s * fs);
+            short.iter().zip(&trend).map(|(s, t)| s - t).collect()
+        };
+
+        // Final-contact candidates: steepest descents, kept until the next contact.
+        let fc_near = (0.25 * step_period_s * fs).round().max(1.0) as usize;
+        for i in ia..ib.min(descent.len()) {
+            let lo = i.saturating_sub(fc_near);
+            let hi = (i + fc_near + 1).min(descent.len());
+            if descent[lo..hi].iter().all(|&v| descent[i] <= v) && descent[i] < 0.0 {
+                self.fc_candidates.push((t[i], -descent[i]));
+            }
+        }
+        for i in ia..ib.min(smooth.len()) {
+            let lo = i.saturating_sub(near);
+            let hi = (i + near + 1).min(smooth.len());
+            if !smooth[lo..hi].iter().all(|&v| smooth[i] >= v) {
+                continue;
+            }
+            let before = smooth[i.saturating_sub(step)..=i]
+                .iter()
+                .copied()
+                .fold(f64::MAX, f64::min);
+            let after = smooth[i..(i + step + 1).min(smooth.len())]
+                .iter()
+                .copied()
+                .fold(f64::MAX, f64::min);
+            if smooth[i] - before < prominence || smooth[i] - after < prominence {
+                continue;
+            }
+            // The contact itself is the onset of the impact: the steepest rise (peak jerk) in
+            // the rise to the peak.
+            let onset_from = i.saturating_sub((p.onset_window_s * fs).round() as usize);
+            let j = (onset_from..=i)
+                .max_by(|&x, &y| rise[x].total_cmp(&rise[y]))
+                .unwrap_or(i);
+            let side = if side_signal[j] > 0.0 {
+                Side::Right
+            } else if side_signal[j] < 0.0 {
+                Side::Left
+            } else {
+                Side::Unknown
+            };
+            self.initial_contact(t[j], side, step_period_s, now, out);
+        }
+    }
+
+    fn initial_contact(
+        &mut self,
+        t_s: f64,
+        side: Side,
+        step_period_s: f64,
+        now: f64,
+        out: &mut Vec<Detection>,
+    ) {
+        match self.last_ic {
+            Some(last) if t_s - last.t_s <= self.p.max_break_s => {
+                let best = self
+                    .fc_candidates
+                    .iter()
+                    .filter(|(t, _)| *t > last.t_s && *t < t_s)
+                    .copied()
+                    .max_by(|x, y| x.1.total_cmp(&y.1));
+                if let Some((t_fc, _)) = best {
+                    self.event_index += 1;
+                    self.counters.final_contacts += 1;
+                    out.push(Detection::Event(GaitEvent {
+                        t_s: t_fc,
+                        kind: EventKind::FinalContact,
+                        // After a contact of one foot, the other foot leaves the ground.
+                        side: last.side.opposite(),
+                        bout: self.bout,
+                        index: self.event_index,
+                        step_period_s,
+                        decided_at_s: now,
+                    }));
+                }
+            }
+            Some(_) => self.bout += 1,
+            None => {}
+        }
+        self.fc_candidates.retain(|(t, _)| *t > t_s);
+        self.event_index += 1;
+        self.counters.initial_contacts += 1;
+        self.last_ic = Some(LastContact { t_s, side });
+        out.push(Detection::Event(GaitEvent {
+            t_s,
+            kind: EventKind::InitialContact,
+            side,
+            bout: self.bout,
+            index: self.event_index,
+            step_period_s,
+            decided_at_s: now,
+        }));
+    }
+
+    fn turns(
+        &mut self,
+        t: &[f64],
+        yaw: &[f64],
+        fs: f64,
+        ia: usize,
+        ib: usize,
+        out: &mut Vec<Detection>,
+    ) {
+        let p = self.p;
+        let smooth = signal::gaussian(yaw, p.turn_smoothing_s * fs);
+        for i in ia..ib.min(smooth.len()) {
+            let rate_dps = smooth[i].to_degrees();
+            let dt = if i > 0 { t[i] - t[i - 1] } else { 1.0 / fs };
+            if rate_dps.abs() > p.turn_bound_dps {
+                let same_direction = self.turn.is_some_and(|o| {
+                    o.angle_rad.signum() == rate_dps.signum() || o.angle_rad == 0.0
+                });
+                if !same_direction && let Some(o) = self.turn.take() {
+                    self.close_turn(o, out);
+                }
+                let o = self.turn.get_or_insert(OpenTurn {
+                    start_s: t[i],
+                    last_s: t[i],
+                    angle_rad: 0.0,
+                    peak_dps: 0.0,
+                });
+                o.angle_rad += smooth[i] * dt;
+                o.peak_dps = o.peak_dps.max(rate_dps.abs());
+                o.last_s = t[i];
+            } else if let Some(o) = self.turn.take() {
+                self.close_turn(o, out);
+            }
+        }
+    }
+
+    fn close_turn(&mut self, o: OpenTurn, out: &mut Vec<Detection>) {
+        let p = self.p;
+        let duration = o.last_s - o.start_s;
+        let angle = o.angle_rad.to_degrees();
+        if o.peak_dps >= p.turn_min_peak_dps
+            && (p.turn_min_s..=p.turn_max_s).contains(&duration)
+            && angle.abs() >= p.turn_min_angle_deg
+        {
+            self.turn_index += 1;
+            self.counters.turns += 1;
+            out.push(Detection::Turn(Turn {
+                index: self.turn_index,
+                start_s: o.start_s,
+                end_s: o.last_s,
+                angle_deg: angle,
+                peak_rate_dps: o.peak_dps,
+            }));
+        }
+    }
+}

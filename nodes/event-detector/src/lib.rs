@@ -1,0 +1,7 @@
+//! Gait events from the pelvis's motion: see [`detector`] for the method.
+pub mod detector;
+pub mod signal;
+
+pub use detector::{
+    Detection, DetectorParams, EventDetector, EventKind, GaitEvent, MotionSample, Side, Turn,
+};

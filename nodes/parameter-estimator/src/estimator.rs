@@ -1,0 +1,514 @@
+//! The parameter-estimator core. Sans-IO and streaming: pelvis samples (time, vertical
+//! acceleration, pelvis angles) and gait events in; steps, strides and walking bouts out, each as
+//! soon as its last contact is known.
+//!
+//! - Step length by the inverted pendulum (Zijlstra & Hof 2003): 2·√(2·l·h − h²)·K, l the height
+//!   of the sensor above the floor (leg length), h the vertical excursion of the pelvis during the
+//!   step. h comes from double integration of the vertical acceleration over the step itself with
+//!   the constraints of periodic walking: no net velocity change and no net height change over a
+//!   step (linear trends removed), the mean vertical velocity zero. This replaces the thesis's
+//!   0.4 Hz high-pass filters (whose phase lag and transients bias h on short walks) and needs no
+//!   samples beyond the step, so live and offline results are identical.
+//! - Strides: from a contact to the next contact of the same foot; stance = the foot's final
+//!   contact − its initial contact, swing = the next initial contact − the final contact, double
+//!   support = both feet on the ground (thesis eq. 3.19–3.22).
+//! - Bouts: contacts the event detector put in one walking bout; summary = means, SDs, CV and
+//!   left/right asymmetry; pelvis angles over the normalised cycle (101 points, from the 2nd contact).
+use gait_event_detector::{EventKind, GaitEvent, Side};
+
+#[derive(Debug, Clone, Copy, serde::Serialize)]
+pub struct EstimatorParams {
+    /// Height of the sensor above the floor when standing (pendulum length), m.
+    pub leg_length_m: f64,
+    /// Multiplier of the pendulum's step length (the model underestimates: thesis −24 %).
+    pub step_length_factor: f64,
+    /// Bouts with fewer steps are not reported.
+    pub min_bout_steps: usize,
+    /// A step longer than this (s) is not a step (a pause inside a bout).
+    pub max_step_s: f64,
+}
+
+impl Default for EstimatorParams {
+    fn default() -> Self {
+        EstimatorParams {
+            leg_length_m: 0.9,
+            step_length_factor: 1.0,
+            min_bout_steps: 4,
+            max_step_s: 1.5,
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PelvisSample {
+    pub t_s: f64,
+    pub vertical_acc_mps2: f64,
+    /// Obliquity, tilt, rotation (degrees).
+    pub angles_deg: [f64; 3],
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct Step {
+    pub index: u64,
+    pub bout: u64,
+    /// Side of the contact that ends the step (the leading foot).
+    pub side: Side,
+    pub start_s: f64,
+    pub end_s: f64,
+    pub duration_s: f64,
+    pub length_m: f64,
+    pub excursion_m: f64,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct Stride {
+    pub index: u64,
+    pub bout: u64,
+    pub side: Side,
+    pub start_s: f64,
+    pub end_s: f64,
+    pub length_m: f64,
+    pub duration_s: f64,
+    pub speed_mps: f64,
+    pub stance_s: Option<f64>,
+    pub swing_s: Option<f64>,
+    pub double_support_s: Option<f64>,
+}
+
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
+pub struct Stat {
+    pub mean: f64,
+    pub sd: f64,
+    pub count: usize,
+}
+
+impl Stat {
+    pub fn of(values: impl IntoIterator<Item = f64>) -> Stat {
+        let v: Vec<f64> = values.into_iter().filter(|x| x.is_finite()).collect();
+        let n = v.len();
+        if n == 0 {
+            return Stat {
+                mean: f64::NAN,
+                sd: f64::NAN,
+                count: 0,
+            };
+        }
+        let mean = v.iter().sum::<f64>() / n as f64;
+        let sd = if n > 1 {
+            (v.iter().map(|x| (x - mean) * (x - mean)).sum::<f64>() / (n - 1) as f64).sqrt()
+        } else {
+            0.0
+        };
+        Stat { mean, sd, count: n }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct Curve {
+    pub angle: &'static str,
+    pub mean_deg: Vec<f64>,
+    pub sd_deg: Vec<f64>,
+    pub cycles: usize,
+}
+
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct Bout {
+    pub index: u64,
+    pub start_s: f64,
+    pub end_s: f64,
+    pub n_steps: usize,
+    pub n_strides: usize,
+    pub cadence_steps_per_min: f64,
+    pub walking_speed_mps: f64,
+    pub stride_length_m: Stat,
+    pub step_length_m: Stat,
+    pub step_time_s: Stat,
+    pub stride_time_s: Stat,
+    pub stance_s: Stat,
+    pub swing_s: Stat,
+    pub stance_percent: Stat,
+    pub double_support_s: Stat,
+    pub step_time_cv_percent: f64,
+    /// 100·|L − R| / ((L + R)/2) of the mean step time and step length.
+    pub step_time_asymmetry_percent: f64,
+    pub step_length_asymmetry_percent: f64,
+    pub pelvis: Vec<Curve>,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub enum Output {
+    Step(Step),
+    Stride(Stride),
+    Bout(Bout),
+}
+
+#[derive(Debug, Default)]
+struct OpenBout {
+    index: u64,
+    contacts: Vec<GaitEvent>,
+    finals: Vec<GaitEvent>,
+    steps: Vec<Step>,
+    strides: Vec<Stride>,
+}
+
+pub struct ParameterEstimator {
+    p: EstimatorParams,
+    samples: std::collections::VecDeque<PelvisSample>,
+    bout: Option<OpenBout>,
+    step_index: u64,
+    stride_index: u64,
+}
+
+impl ParameterEstimator {
+    pub fn new(p: EstimatorParams) -> Self {
+        ParameterEstimator {
+            p,
+            samples: Default::default(),
+            bout: None,
+            step_index: 0,
+            stride_index: 0,
+        }
+    }
+
+    pub fn params(&self) -> &EstimatorParams {
+        &self.p
+    }
+
+    /// A pelvis sample (in time order).
+    pub fn push_sample(&mut self, s: PelvisSample) {
+        if s.t_s.is_finite()
+            && s.vertical_acc_mps2.is_finite()
+            && self.samples.back().is_none_or(|b| s.t_s > b.t_s)
+        {
+            self.samples.push_back(s);
+        }
+    }
+
+    /// A gait event (in time order); returns what it completed.
+    pub fn push_event(&mut self, e: GaitEvent) -> Vec<Output> {
+        let mut out = Vec::new();
+        if self.bout.as_ref().is_some_and(|b| b.index != e.bout)
+            && let Some(b) = self.bout.take()
+        {
+            out.extend(self.close(b));
+        }
+        let bout = self.bout.get_or_insert_with(|| OpenBout {
+            index: e.bout,
+            ..Default::default()
+        });
+        match e.kind {
+            EventKind::FinalContact => bout.finals.push(e),
+            EventKind::InitialContact => {
+                bout.contacts.push(e);
+                out.extend(self.contact());
+            }
+        }
+        out
+    }
+
+    /// Ends the input: closes the open bout.
+    pub fn finish(&mut self) -> Vec<Output> {
+        match self.bout.take() {
+            Some(b) => self.close(b),
+            None => Vec::new(),
+        }
+    }
+
+    fn contact(&mut self) -> Vec<Output> {
+        let mut out = Vec::new();
+        let p = self.p;
+        let Some(bout) = self.bout.as_mut() else {
+            return out;
+        };
+        let n = bout.contacts.len();
+        if n < 2 {
+            return out;
+        }
+        let (a, b) = (bout.contacts[n - 2], bout.contacts[n - 1]);
+        let duration = b.t_s - a.t_s;
+        if duration > p.max_step_s {
+            return out;
+        }
+        let excursion = excursion(&self.samples, a.t_s, b.t_s);
+        let l = p.leg_length_m;
+        let length = excursion
+            .map(|h| p.step_length_factor * 2.0 * (2.0 * l * h - h * h).max(0.0).sqrt())
+            .unwrap_or(f64::NAN);
+        self.step_index += 1;
+        let step = Step {
+            index: self.step_index,
+            bout: bout.index,
+            side: b.side,
+            start_s: a.t_s,
+            end_s: b.t_s,
+            duration_s: duration,
+            length_m: length,
+            excursion_m: excursion.unwrap_or(f64::NAN),
+        };
+        bout.steps.push(step);
+        out.push(Output::Step(step));
+        if n >= 3 {
+            let c0 = bout.contacts[n - 3];
+            let (s1, s2) = (bout.steps.len().checked_sub(2).map(|i| bout.steps[i]), step);
+            if let Some(s1) = s1.filter(|s| s.start_s == c0.t_s) {
+                let fc_in = |from: f64, to: f64| {
+                    bout.finals
+                        .iter()
+                        .find(|f| f.t_s > from && f.t_s < to)
+                        .map(|f| f.t_s)
+                };
+                let own_final = fc_in(a.t_s, b.t_s);
+                let other_final = fc_in(c0.t_s, a.t_s);
+                let stance = own_final.map(|f| f - c0.t_s);
+                let swing = own_final.map(|f| b.t_s - f);
+                let double_support = match (other_final, own_final) {
+                    (Some(o), Some(f)) => Some((o - c0.t_s) + (f - a.t_s)),
+                    _ => None,
+                };
+                let length = s1.length_m + s2.length_m;
+                let duration = b.t_s - c0.t_s;
+                self.stride_index += 1;
+                let stride = Stride {
+                    index: self.stride_index,
+                    bout: bout.index,
+                    side: c0.side,
+                    start_s: c0.t_s,
+                    end_s: b.t_s,
+                    length_m: length,
+                    duration_s: duration,
+                    speed_mps: length / duration,
+                    stance_s: stance,
+                    swing_s: swing,
+                    double_support_s: double_support,
+                };
+                bout.strides.push(stride);
+                out.push(Output::Stride(stride));
+            }
+        }
+        // Keep the samples of the open bout only (pelvis curves), bounded to 10 minutes.
+        let keep_from = bout.contacts[0].t_s.max(b.t_s - 600.0) - 1.0;
+        while self.samples.front().is_some_and(|s| s.t_s < keep_from) {
+            self.samples.pop_front();
+        }
+        out
+    }
+
+    fn close(&mut self, b: OpenBout) -> Vec<Output> {
+        if b.steps.len() < self.p.min_bout_steps {
+            return Vec::new();
+        }
+        let (start, end) = (b.contacts[0].t_s, b.contacts[b.contacts.len() - 1].t_s);
+        // Steady state: without the bout's first and last step (gait initiation and termination).
+        let steady: Vec<&Step> = if b.steps.len() >= 4 {
+            b.steps[1..b.steps.len() - 1].iter().collect()
+        } else {
+            b.steps.iter().collect()
+        };
+        let (first, last) = (steady[0].start_s, steady[steady.len() - 1].end_s);
+        let steady_strides: Vec<&Stride> = b
+            .strides
+            .iter()
+            .filter(|s| s.start_s >= first && s.end_s <= last)
+            .collect();
+        let steady_strides = if steady_strides.is_empty() {
+            b.strides.iter().collect()
+        } else {
+            steady_strides
+        };
+        let step_time = Stat::of(steady.iter().map(|s| s.duration_s));
+        let by_side = |side: Side, f: &dyn Fn(&Step) -> f64| {
+            Stat::of(steady.iter().filter(|s| s.side == side).map(|s| f(s))).mean
+        };
+        let asym = |l: f64, r: f64| 100.0 * (l - r).abs() / ((l + r) / 2.0);
+        let stride_length = Stat::of(steady_strides.iter().map(|s| s.length_m));
+        let stride_time = Stat::of(steady_strides.iter().map(|s| s.duration_s));
+        let cadence = 60.0 / step_time.mean;
+        let speed = if b.strides.is_empty() {
+            Stat::of(steady.iter().map(|s| s.length_m)).mean / step_time.mean
+        } else {
+            stride_length.mean / stride_time.mean
+        };
+        let pelvis = self.curves(&b);
+        vec![Output::Bout(Bout {
+            index: b.index,
+            start_s: start,
+            end_s: end,
+            n_steps: b.steps.len(),
+            n_strides: b.strides.len(),
+            cadence_steps_per_min: cadence,
+            walking_speed_mps: speed,
+            stride_length_m: stride_length,
+            step_length_m: Stat::of(steady.iter().map(|s| s.length_m)),
+            step_time_s: step_time,
+            stride_time_s: stride_time,
+            stance_s: Stat::of(steady_strides.iter().filter_map(|s| s.stance_s)),
+            swing_s: Stat::of(steady_strides.iter().filter_map(|s| s.swing_s)),
+            stance_percent: Stat::of(
+                steady_strides
+                    .iter()
+                    .filter_map(|s| s.stance_s.map(|x| 100.0 * x / s.duration_s)),
+            ),
+            double_support_s: Stat::of(steady_strides.iter().filter_map(|s| s.double_support_s)),
+            step_time_cv_percent: 100.0 * step_time.sd / step_time.mean,
+            step_time_asymmetry_percent: asym(
+                by_side(Side::Left, &|s| s.duration_s),
+                by_side(Side::Right, &|s| s.duration_s),
+            ),
+            step_length_asymmetry_percent: asym(
+                by_side(Side::Left, &|s| s.length_m),
+                by_side(Side::Right, &|s| s.length_m),
+            ),
+            pelvis,
+        })]
+    }
+
+    /// Pelvis angles over the normalised gait cycle: strides from the 2nd contact of the bout
+    /// (the first is a start-up step), each resampled to 0..100 %; rotation relative to the
+    /// stride's mean heading.
+    fn curves(&self, b: &OpenBout) -> Vec<Curve> {
+        let names = ["obliquity", "tilt", "rotation"];
+        let strides: Vec<&Stride> = b
+            .strides
+            .iter()
+            .filter(|s| s.start_s > b.contacts[0].t_s)
+            .collect();
+        let mut cycles: Vec<[Vec<f64>; 3]> = Vec::new();
+        for s in strides {
+            let within: Vec<&PelvisSample> = self
+                .samples
+                .iter()
+                .filter(|x| x.t_s >= s.start_s && x.t_s <= s.end_s)
+                .collect();
+            if within.len() < 10 {
+                continue;
+            }
+            let mut curves: [Vec<f64>; 3] = Default::default();
+            for (k, curve) in curves.iter_mut().enumerate() {
+                // Unwrap the angle so a heading near ±180° does not jump.
+                let mut values: Vec<f64> = Vec::with_capacity(within.len());
+                for x in &within {
+                    let mut v = x.angles_deg[k];
+                    if let Some(prev) = values.last() {
+                        while v - prev > 180.0 {
+                            v -= 360.0;
+                        }
+                        while v - prev < -180.0 {
+                            v += 360.0;
+                        }
+                    }
+                    values.push(v);
+                }
+                let offset = if k == 2 {
+                    values.iter().sum::<f64>() / values.len() as f64
+                } else {
+                    0.0
+                };
+                *curve = (0..=100)
+                    .map(|pct| {
+                        let t = s.start_s + (s.end_s - s.start_s) * pct as f64 / 100.0;
+                        interpolate(&within, &values, t) - offset
+                    })
+                    .collect();
+            }
+            cycles.push(curves);
+        }
+        (0..3)
+            .map(|k| {
+                let (mean, sd) = (0..=100)
+                    .map(|i| {
+                        let st = Stat::of(cycles.iter().map(|c| c[k][i]));
+                        (st.mean, st.sd)
+                    })
+                    .unzip();
+                Curve {
+                    angle: names[k],
+                    mean_deg: mean,
+                    sd_deg: sd,
+                    cycles: cycles.len(),
+                }
+            })
+            .collect()
+    }
+}
+
+fn interpolate(samples: &[&PelvisSample], values: &[f64], t: f64) -> f64 {
+    let i = samples.partition_point(|s| s.t_s < t);
+    if i == 0 {
+        return values[0];
+    }
+    if i >= samples.len() {
+        return values[values.len() - 1];
+    }
+    let (a, b) = (samples[i - 1].t_s, samples[i].t_s);
+    let w = if b > a { (t - a) / (b - a) } else { 0.0 };
+    values[i - 1] + w * (values[i] - values[i - 1])
+}
+
+/// Vertical excursion (peak to peak, m) of the pelvis between two contacts: the acceleration
+/// integrated twice over the step with its net velocity and height change removed.
+pub fn excursion(
+    samples: &std::collections::VecDeque<PelvisSample>,
+    from: f64,
+    to: f64,
+) -> Option<f64> {
+    let within: Vec<&PelvisSample> = samples
+        .iter()
+        .filter(|s| s.t_s >= from && s.t_s <= to)
+        .collect();
+    if within.len() < 5 {
+        return None;
+    }
+    let t: Vec<f64> = within.iter().map(|s| s.t_s - from).collect();
+    let a: Vec<f64> = within.iter().map(|s| s.vertical_acc_mps2).collect();
+    let integrate = |x: &[f64]| {
+        let mut out = vec![0.0; x.len()];
+        for i in 1..x.len() {
+            out[i] = out[i - 1] + 0.5 * (x[i] + x[i - 1]) * (t[i] - t[i - 1]);
+        }
+        out
+    };
+    let detrend = |x: &mut [f64]| {
+        let (t0, t1) = (t[0], t[t.len() - 1]);
+        let (x0, x1) = (x[0], x[x.len() - 1]);
+        for (v, ti) in x.iter_mut().zip(&t) {
+            *v -= x0 + (x1 - x0) * (ti - t0) / (t1 - t0);
+        }
+    };
+    let mut v = integrate(&a);
+    detrend(&mut v);
+    let duration = t[t.len() - 1];
+    let mean_v = integrate(&v)[v.len() - 1] / duration;
+    for x in &mut v {
+        *x -= mean_v;
+    }
+    let mut d = integrate(&v);
+    detrend(&mut d);
+    let (lo, hi) = d
+        .iter()
+        .fold((f64::MAX, f64::MIN), |(lo, hi), &x| (lo.min(x), hi.max(x)));
+    Some(hi - lo)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn excursion_of_a_sinusoidal_bounce() {
+        // Pelvis height h/2·cos(2π t / T) over one step: acceleration −h/2·(2π/T)²·cos(…).
+        let (h, period) = (0.04, 0.55);
+        let w = 2.0 * std::f64::consts::PI / period;
+        let samples: std::collections::VecDeque<PelvisSample> = (0..=55)
+            .map(|i| {
+                let t = i as f64 / 100.0;
+                PelvisSample {
+                    t_s: t,
+                    vertical_acc_mps2: -h / 2.0 * w * w * (w * t).cos() + 0.3,
+                    angles_deg: [0.0; 3],
+                }
+            })
+            .collect();
+        let e = excursion(&samples, 0.0, 0.55).unwrap();
+        assert!((e - h).abs() < 0.002, "{e}");
+    }
+}

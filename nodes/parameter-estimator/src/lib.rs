@@ -1,0 +1,4 @@
+//! Spatio-temporal parameters from gait events: see [`estimator`].
+pub mod estimator;
+
+pub use estimator::{Bout, EstimatorParams, ParameterEstimator, PelvisSample, Step, Stride};
