@@ -1,7 +1,8 @@
-# The bundled lab walk, replayed through the orientation filter and recorded again.
+# The bundled lab walk, replayed through the whole analysis graph and recorded again.
 #   cargo build --bins && target/debug/gait launch launch/replay.yaml
-# Nodes start in this order (each waits for the previous one's first status message) and stop
-# in reverse order, so the recorder finishes its file last.
+# Consumers start first (each waits for the previous one's first status message) and the graph
+# stops in reverse order: the replay's source first, then orientation, events, parameters, and the
+# recorder last, so every node hands on what it still holds before the next one stops.
 name: replay-lab-walk
 device: lb01
 router:
@@ -12,6 +13,12 @@ nodes:
     params:
       output: recordings/out
       meta: protocol=10m-walk
+  - id: parameter-estimator
+    bin: gait-parameter-estimator
+    params:
+      leg-length: 0.964
+  - id: event-detector
+    bin: gait-event-detector
   - id: orientation-filter
     bin: gait-orientation-filter
     params:

@@ -32,7 +32,7 @@ pub struct Analysis {
 
 /// The pelvis's motion as the event detector and the estimator read it.
 pub fn motion(e: &Estimate) -> (MotionSample, PelvisSample) {
-    let yaw_rate = quat::rotate(&e.q, &e.gyr).z;
+    let yaw_rate = gait_event_detector::yaw_rate(quat::to_array(&e.q), [e.gyr.x, e.gyr.y, e.gyr.z]);
     let (roll, pitch, yaw) = quat::euler_zyx(&e.q);
     (
         MotionSample {

@@ -26,6 +26,15 @@ pub struct MotionSample {
     pub yaw_rate_radps: f64,
 }
 
+/// Angular velocity about the earth's vertical: z of q ⊗ ω ⊗ q* (q = body → earth, w first).
+/// The node and the offline pipeline both call this, so their inputs are the same to the bit.
+pub fn yaw_rate(q: [f64; 4], gyr: [f64; 3]) -> f64 {
+    let [w, x, y, z] = q;
+    2.0 * (x * z - w * y) * gyr[0]
+        + 2.0 * (y * z + w * x) * gyr[1]
+        + (1.0 - 2.0 * (x * x + y * y)) * gyr[2]
+}
+
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum EventKind {

@@ -2,6 +2,9 @@
 pub mod detector;
 pub mod signal;
 
+pub mod node;
+
 pub use detector::{
     Detection, DetectorParams, EventDetector, EventKind, GaitEvent, MotionSample, Side, Turn,
+    yaw_rate,
 };

@@ -40,6 +40,10 @@ enum Command {
     Calibrate(gait_calibrator::calibrate::CalibrateArgs),
     /// The orientation-filter node: gait/<device>/imu/calibrated -> orientation, tf (pelvis in Foxglove's 3D panel)
     OrientationFilter(gait_orientation_filter::node::OrientationFilterArgs),
+    /// The event-detector node: gait/<device>/orientation -> events (initial/final contacts, side) and turns
+    EventDetector(gait_event_detector::node::EventDetectorArgs),
+    /// The parameter-estimator node: orientation + events -> steps, strides, walking bouts
+    ParameterEstimator(gait_parameter_estimator::node::ParameterEstimatorArgs),
     /// Per-sample orientation of a recording or IMU CSV (t_s,q_w,q_x,q_y,q_z) with the node's filter
     Orientation(gait_orientation_filter::offline::OrientationArgs),
     /// Orientation errors against an optical reference (BROAD metrics) for every filter
@@ -139,6 +143,8 @@ async fn run(cli: Cli) -> anyhow::Result<()> {
             Ok(())
         }
         Command::OrientationFilter(args) => gait_orientation_filter::node::run(args).await,
+        Command::EventDetector(args) => gait_event_detector::node::run(args).await,
+        Command::ParameterEstimator(args) => gait_parameter_estimator::node::run(args).await,
         Command::Orientation(args) => {
             let summary =
                 tokio::task::spawn_blocking(move || gait_orientation_filter::offline::run(&args))

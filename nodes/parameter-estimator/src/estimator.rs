@@ -32,7 +32,7 @@ impl Default for EstimatorParams {
     fn default() -> Self {
         EstimatorParams {
             leg_length_m: 0.9,
-            step_length_factor: 1.0,
+            step_length_factor: 1.06,
             min_bout_steps: 4,
             max_step_s: 1.5,
         }

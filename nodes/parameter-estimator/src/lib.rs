@@ -1,4 +1,5 @@
 //! Spatio-temporal parameters from gait events: see [`estimator`].
 pub mod estimator;
+pub mod node;
 
 pub use estimator::{Bout, EstimatorParams, ParameterEstimator, PelvisSample, Step, Stride};

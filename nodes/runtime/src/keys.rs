@@ -17,6 +17,11 @@ pub const IMU_CALIBRATED: &str = "imu/calibrated";
 pub const DEVICE_INFO: &str = "device";
 pub const ORIENTATION: &str = "orientation";
 pub const TF: &str = "tf";
+pub const EVENTS: &str = "events";
+pub const TURNS: &str = "turns";
+pub const STEPS: &str = "steps";
+pub const STRIDES: &str = "strides";
+pub const BOUTS: &str = "bouts";
 
 /// Device ids go into key expressions and file names, so they are short, lowercase and opaque:
 /// `[a-z0-9_-]{1,32}`. This also keeps a patient's name from becoming a key.
