@@ -1,15 +1,19 @@
 //! The event-detector core: walking detection, initial and final contacts, left/right and turns
 //! from the pelvis's earth-frame vertical acceleration and yaw rate. Sans-IO and streaming: it
 //! decides the events of each 0.5 s interval once 2 s of samples after it have arrived, so a live
-//! event is published 2.0–2.5 s after it happened, and the offline run (the same core fed the
-//! whole record) gives the same events.
+//! contact is published 2.0–2.75 s after it happened (look-ahead + hop + up to 0.25 s from the
+//! impact's onset to its peak), and the offline run (the same core fed the whole record) gives the
+//! same events.
 //!
 //! Method (McCamley et al. 2012, with its parameters in seconds and adapted to the cadence as
-//! Caramia et al. 2019 propose): the vertical acceleration is smoothed with a Gaussian of σ = 20 %
+//! Caramia et al. 2019 propose): the vertical acceleration is smoothed with a Gaussian of σ = 10 %
 //! of the current step period (McCamley's gaus1 CWT of the integrated signal is this smoothing;
-//! the thesis's scale 70 at 238 Hz is σ = 0.21 s, 38 % of a 0.55 s step); initial contacts are its
-//! maxima (upward acceleration peak of the heel strike), final contacts the steepest descent
-//! (minimum of the derivative of the signal smoothed once more) between two contacts. The step
+//! the thesis's scale 70 at 238 Hz is σ = 0.21 s, 38 % of a 0.55 s step); its maxima (the upward
+//! acceleration peak of the heel strike) locate the steps, and the initial contact is the onset of
+//! that impact, the steepest rise in the 0.25 s before the peak (the peak itself lags the
+//! reference contacts by ~50 ms on mobgap-lab; the onset by −33 ms). Final contacts are the
+//! steepest descent (minimum of the derivative of the signal smoothed once more) between two
+//! contacts. The step
 //! period comes from the autocorrelation over 3 s; contacts are kept only where that window is
 //! walking (periodic and active). The side is the sign of the band-passed yaw rate at the contact
 //! (McCamley's method: the pelvis turns toward the leading... right when > 0).

@@ -1,0 +1,381 @@
+//! Gait events and parameters end to end: the live graph (replay → orientation filter → event
+//! detector → parameter estimator → recorder) gives the events and strides of `gait analyze` on
+//! the same recording; the JSON and CSV contract; a tilted sensor without `--axes` and another
+//! sampling rate give the same walk; the mobgap-lab evaluation.
+use std::path::Path;
+
+use gait_e2e::*;
+use gait_schemas::Stamped;
+use gait_schemas::v1::{GaitEvent, GaitEventType, ImuCalibrated, Stride};
+use prost::Message;
+
+const WALK: &str = "recordings/lab-walk.mcap";
+const WALK_CSV: &str = "recordings/lab-walk.imu.csv";
+const AXES: &str = "x=up,y=right,z=forward";
+
+fn analyze_json(args: &[&str], dir: &Path) -> serde_json::Value {
+    let json = dir.join("analysis.json");
+    let mut all: Vec<&str> = vec!["analyze"];
+    all.extend_from_slice(args);
+    let j = json.to_string_lossy().into_owned();
+    all.extend_from_slice(&["--json", &j]);
+    let out = gait(&all);
+    assert!(out.status.success(), "{}", text(&out));
+    serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap()
+}
+
+fn contacts(a: &serde_json::Value) -> Vec<f64> {
+    a["events"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|e| e["type"] == "initial_contact")
+        .map(|e| e["t_s"].as_f64().unwrap())
+        .collect()
+}
+
+#[test]
+fn live_graph_gives_the_offline_analysis() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    let walk = repo().join(WALK);
+    let launch = write_launch(
+        dir.path(),
+        free_port(),
+        &format!(
+            "  - id: recorder\n    bin: gait-recorder\n    params: {{ output: '{}' }}\n  - id: parameters\n    bin: gait-parameter-estimator\n    params: {{ leg-length: 0.964 }}\n  - id: events\n    bin: gait-event-detector\n  - id: orientation\n    bin: gait-orientation-filter\n  - id: replay\n    bin: gait-replay\n    args: ['{}']\n    params: {{ rate: 0 }}\n    on_exit: shutdown\n",
+            out.display(),
+            walk.display()
+        ),
+    );
+    let output = gait(&["launch", &launch.to_string_lossy()]);
+    assert!(output.status.success(), "{}", text(&output));
+    let messages = read_independently(&only_recording(&out));
+    let t0 = on_topic(&messages, "gait/lb01/imu/calibrated")
+        .iter()
+        .map(|m| {
+            ImuCalibrated::decode(m.data.as_slice())
+                .unwrap()
+                .stamp_ns()
+                .unwrap()
+        })
+        .min()
+        .unwrap();
+    let t = |ns: u64| (ns - t0) as f64 * 1e-9;
+    let live: Vec<GaitEvent> = on_topic(&messages, "gait/lb01/events")
+        .iter()
+        .map(|m| GaitEvent::decode(m.data.as_slice()).unwrap())
+        .collect();
+    let live_ics: Vec<f64> = live
+        .iter()
+        .filter(|e| e.r#type == GaitEventType::InitialContact as i32)
+        .map(|e| t(e.stamp_ns().unwrap()))
+        .collect();
+    let offline = analyze_json(
+        &[&walk.to_string_lossy(), "--leg-length", "0.964"],
+        dir.path(),
+    );
+    let offline_ics = contacts(&offline);
+    assert!(offline_ics.len() >= 8, "{offline_ics:?}");
+    assert_eq!(
+        live_ics.len(),
+        offline_ics.len(),
+        "live {live_ics:?}\noffline {offline_ics:?}"
+    );
+    for (a, b) in live_ics.iter().zip(&offline_ics) {
+        assert!((a - b).abs() < 1e-6, "live {a} vs offline {b}");
+    }
+    let live_strides: Vec<Stride> = on_topic(&messages, "gait/lb01/strides")
+        .iter()
+        .map(|m| Stride::decode(m.data.as_slice()).unwrap())
+        .collect();
+    let offline_strides = offline["strides"].as_array().unwrap();
+    assert_eq!(live_strides.len(), offline_strides.len());
+    for (l, o) in live_strides.iter().zip(offline_strides) {
+        assert!((l.stride_length_m - o["length_m"].as_f64().unwrap()).abs() < 1e-9);
+        assert!((l.stride_time_s - o["duration_s"].as_f64().unwrap()).abs() < 1e-6);
+    }
+    assert_eq!(
+        on_topic(&messages, "gait/lb01/bouts").len(),
+        offline["bouts"].as_array().unwrap().len()
+    );
+    // The live latency of a contact is bounded: the 2 s look-ahead + the 0.5 s hop + up to 0.25 s
+    // from the impact's onset to its peak. Only the contacts of the last seconds, decided when the
+    // input ended, come earlier.
+    let end = t(on_topic(&messages, "gait/lb01/imu/calibrated")
+        .iter()
+        .map(|m| {
+            ImuCalibrated::decode(m.data.as_slice())
+                .unwrap()
+                .stamp_ns()
+                .unwrap()
+        })
+        .max()
+        .unwrap());
+    for e in live
+        .iter()
+        .filter(|e| e.r#type == GaitEventType::InitialContact as i32)
+    {
+        let at = t(e.stamp_ns().unwrap());
+        assert!(e.detection_latency_s <= 2.75, "{e:?}");
+        assert!(at > end - 3.0 || e.detection_latency_s >= 2.0, "{e:?}");
+    }
+}
+
+#[test]
+fn the_json_and_csv_contract() {
+    let dir = tempfile::tempdir().unwrap();
+    let csv_dir = dir.path().join("tables");
+    let csv = repo().join(WALK_CSV);
+    let a = analyze_json(
+        &[
+            &csv.to_string_lossy(),
+            "--axes",
+            AXES,
+            "--csv",
+            &csv_dir.to_string_lossy(),
+        ],
+        dir.path(),
+    );
+    for e in a["events"].as_array().unwrap() {
+        assert!(e["t_s"].is_f64());
+        assert!(["initial_contact", "final_contact"].contains(&e["type"].as_str().unwrap()));
+        assert!(["left", "right", "unknown"].contains(&e["side"].as_str().unwrap()));
+    }
+    let strides = a["strides"].as_array().unwrap();
+    assert!(!strides.is_empty());
+    for s in strides {
+        for key in [
+            "start_s",
+            "end_s",
+            "length_m",
+            "duration_s",
+            "speed_mps",
+            "stance_s",
+            "swing_s",
+        ] {
+            assert!(s[key].is_f64() || s[key].is_null(), "{key}: {s}");
+        }
+        assert!(s["side"].is_string());
+        let (l, d) = (
+            s["length_m"].as_f64().unwrap(),
+            s["duration_s"].as_f64().unwrap(),
+        );
+        assert!((0.3..2.0).contains(&l) && (0.6..2.5).contains(&d), "{s}");
+    }
+    let bouts = a["bouts"].as_array().unwrap();
+    assert_eq!(bouts.len(), 1, "one straight walk");
+    for key in [
+        "start_s",
+        "end_s",
+        "n_steps",
+        "cadence_steps_per_min",
+        "walking_speed_mps",
+        "stride_length_m",
+    ] {
+        assert!(bouts[0][key].is_number(), "{key}");
+    }
+    let cadence = bouts[0]["cadence_steps_per_min"].as_f64().unwrap();
+    assert!((80.0..120.0).contains(&cadence), "{cadence}");
+    assert!(a["summary"]["n_steps"].as_u64().unwrap() >= 8);
+    let curves = bouts[0]["pelvis_cycle"].as_array().unwrap();
+    assert_eq!(curves.len(), 3);
+    assert_eq!(curves[0]["mean_deg"].as_array().unwrap().len(), 101);
+    for name in ["events.csv", "steps.csv", "strides.csv", "bouts.csv"] {
+        let text = std::fs::read_to_string(csv_dir.join(name)).unwrap();
+        assert!(text.lines().count() >= 2, "{name}");
+    }
+}
+
+/// The lab walk's rows with the sensor turned by a fixed rotation (a tilted, turned mounting).
+fn rotated_csv(dir: &Path) -> std::path::PathBuf {
+    let text = std::fs::read_to_string(repo().join(WALK_CSV)).unwrap();
+    // Rotation: 25° about x, then 40° about the new z (an arbitrary mounting).
+    let (a, b) = (25f64.to_radians(), 40f64.to_radians());
+    let rx = [
+        [1.0, 0.0, 0.0],
+        [0.0, a.cos(), -a.sin()],
+        [0.0, a.sin(), a.cos()],
+    ];
+    let rz = [
+        [b.cos(), -b.sin(), 0.0],
+        [b.sin(), b.cos(), 0.0],
+        [0.0, 0.0, 1.0],
+    ];
+    let mut r = [[0.0; 3]; 3];
+    for i in 0..3 {
+        for j in 0..3 {
+            r[i][j] = (0..3).map(|k| rx[i][k] * rz[k][j]).sum();
+        }
+    }
+    let mut out = String::new();
+    for (n, line) in text.lines().enumerate() {
+        if n == 0 {
+            out.push_str(line);
+            out.push('\n');
+            continue;
+        }
+        let v: Vec<f64> = line.split(',').map(|x| x.parse().unwrap()).collect();
+        let rot = |x: &[f64]| -> Vec<f64> {
+            (0..3)
+                .map(|i| (0..3).map(|k| r[i][k] * x[k]).sum())
+                .collect()
+        };
+        let (acc, gyr) = (rot(&v[1..4]), rot(&v[4..7]));
+        out.push_str(&format!(
+            "{},{},{},{},{},{},{}\n",
+            v[0], acc[0], acc[1], acc[2], gyr[0], gyr[1], gyr[2]
+        ));
+    }
+    let path = dir.join("tilted.imu.csv");
+    std::fs::write(&path, out).unwrap();
+    path
+}
+
+#[test]
+fn a_tilted_sensor_without_axes_gives_the_same_walk() {
+    let dir = tempfile::tempdir().unwrap();
+    let reference = analyze_json(
+        &[&repo().join(WALK_CSV).to_string_lossy(), "--axes", AXES],
+        dir.path(),
+    );
+    let tilted = analyze_json(&[&rotated_csv(dir.path()).to_string_lossy()], dir.path());
+    let (a, b) = (contacts(&reference), contacts(&tilted));
+    assert_eq!(a.len(), b.len(), "{a:?}\n{b:?}");
+    for (x, y) in a.iter().zip(&b) {
+        assert!((x - y).abs() <= 0.02, "{x} vs {y}");
+    }
+    let sides = |j: &serde_json::Value| -> Vec<String> {
+        j["events"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .filter(|e| e["type"] == "initial_contact")
+            .map(|e| e["side"].as_str().unwrap().to_owned())
+            .collect()
+    };
+    assert_eq!(
+        sides(&reference),
+        sides(&tilted),
+        "left/right from the vertical, not the sensor axes"
+    );
+}
+
+/// The lab walk resampled to `fs` by linear interpolation.
+fn resampled_csv(dir: &Path, fs: f64) -> std::path::PathBuf {
+    let text = std::fs::read_to_string(repo().join(WALK_CSV)).unwrap();
+    let rows: Vec<Vec<f64>> = text
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').map(|x| x.parse().unwrap()).collect())
+        .collect();
+    let (t0, t1) = (rows[0][0], rows[rows.len() - 1][0]);
+    let mut out = format!("{}\n", text.lines().next().unwrap());
+    let mut j = 0;
+    let mut t = t0;
+    while t <= t1 {
+        while j + 2 < rows.len() && rows[j + 1][0] <= t {
+            j += 1;
+        }
+        let w = (t - rows[j][0]) / (rows[j + 1][0] - rows[j][0]);
+        let v: Vec<String> = (1..7)
+            .map(|k| format!("{}", rows[j][k] + w * (rows[j + 1][k] - rows[j][k])))
+            .collect();
+        out.push_str(&format!("{t},{}\n", v.join(",")));
+        t += 1.0 / fs;
+    }
+    let path = dir.join(format!("walk-{fs}.imu.csv"));
+    std::fs::write(&path, out).unwrap();
+    path
+}
+
+#[test]
+fn other_sampling_rates_give_the_same_walk() {
+    let dir = tempfile::tempdir().unwrap();
+    let reference = contacts(&analyze_json(
+        &[&repo().join(WALK_CSV).to_string_lossy(), "--axes", AXES],
+        dir.path(),
+    ));
+    for fs in [50.0, 238.0] {
+        let other = contacts(&analyze_json(
+            &[
+                &resampled_csv(dir.path(), fs).to_string_lossy(),
+                "--axes",
+                AXES,
+            ],
+            dir.path(),
+        ));
+        assert_eq!(
+            other.len(),
+            reference.len(),
+            "{fs} Hz: {other:?} vs {reference:?}"
+        );
+        // Within one sample period at 50 Hz… except where the signal itself is ambiguous (the
+        // last steps of the walk have two rises): at least 90 % within 30 ms, all within 0.2 s.
+        let d: Vec<f64> = reference
+            .iter()
+            .zip(&other)
+            .map(|(x, y)| (x - y).abs())
+            .collect();
+        let close = d.iter().filter(|d| **d <= 0.03).count();
+        assert!(
+            close * 10 >= d.len() * 9 && d.iter().all(|d| *d <= 0.2),
+            "{fs} Hz: {reference:?} vs {other:?}"
+        );
+    }
+}
+
+#[test]
+fn mobgap_lab_evaluation() {
+    let data = repo().join("../shared/data/mobgap-lab");
+    if !data.is_dir() {
+        eprintln!(
+            "SKIPPED: {} is absent (reference data of the project)",
+            data.display()
+        );
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let json = dir.path().join("eval.json");
+    let out = gait(&[
+        "analyze-eval",
+        &data.to_string_lossy(),
+        "--json",
+        &json.to_string_lossy(),
+    ]);
+    assert!(out.status.success(), "{}", text(&out));
+    eprintln!("{}", text(&out));
+    let results: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
+    let (mut tp, mut fp, mut fn_, mut lr_ok, mut lr_n, mut abs_err) =
+        (0.0, 0.0, 0.0, 0.0, 0.0, Vec::new());
+    for r in results
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|r| r["system"] == "INDIP")
+    {
+        let ic = &r["score"]["initial_contacts"];
+        tp += ic["tp"].as_f64().unwrap();
+        fp += ic["fp"].as_f64().unwrap();
+        fn_ += ic["fn_"].as_f64().unwrap();
+        lr_ok += ic["side_correct"].as_f64().unwrap();
+        lr_n += ic["side_checked"].as_f64().unwrap();
+        abs_err.extend(
+            ic["abs_error_s"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|v| v.as_f64().unwrap()),
+        );
+    }
+    let f1 = 2.0 * tp / (2.0 * tp + fp + fn_);
+    let timing_ms = 1000.0 * abs_err.iter().sum::<f64>() / abs_err.len() as f64;
+    let lr = lr_ok / lr_n;
+    eprintln!("INDIP pooled: IC F1 {f1:.3}, timing {timing_ms:.0} ms, L/R {lr:.3}");
+    // Mobilise-D's published figures in the lab: IC timing ≈ 55 ms, L/R accuracy 0.80 (McCamley).
+    assert!(timing_ms <= 55.0, "IC timing {timing_ms} ms");
+    assert!(lr >= 0.80, "L/R accuracy {lr}");
+    // Regression floor (not the target): the pooled IC F1 this version reached, 0.80.
+    assert!(f1 >= 0.78, "IC F1 {f1}");
+}
