@@ -154,6 +154,10 @@ pub struct Score {
     pub bout_cadence_spm: Errors,
     pub bout_speed_mps: Errors,
     pub bout_stride_length_m: Errors,
+    /// The same over our steps and strides inside each reference bout (Mobilise-D's block level).
+    pub in_bout_cadence_spm: Errors,
+    pub in_bout_speed_mps: Errors,
+    pub in_bout_stride_length_m: Errors,
     pub bouts_reference: usize,
     pub bouts_matched: usize,
 }
@@ -171,6 +175,12 @@ impl Score {
             (&mut self.bout_cadence_spm, &o.bout_cadence_spm),
             (&mut self.bout_speed_mps, &o.bout_speed_mps),
             (&mut self.bout_stride_length_m, &o.bout_stride_length_m),
+            (&mut self.in_bout_cadence_spm, &o.in_bout_cadence_spm),
+            (&mut self.in_bout_speed_mps, &o.in_bout_speed_mps),
+            (
+                &mut self.in_bout_stride_length_m,
+                &o.in_bout_stride_length_m,
+            ),
         ] {
             a.add(b);
         }
@@ -305,6 +315,30 @@ fn score(a: &Analysis, bouts: &[RefBout]) -> Score {
         }
     }
     for r in bouts {
+        let inside =
+            |start: f64, end: f64| start >= r.start_s - TOLERANCE_S && end <= r.end_s + TOLERANCE_S;
+        let steps: Vec<f64> = a
+            .steps
+            .iter()
+            .filter(|x| reported.contains(&x.bout) && inside(x.start_s, x.end_s))
+            .map(|x| x.duration_s)
+            .collect();
+        let inner: Vec<_> = strides
+            .iter()
+            .filter(|x| inside(x.start_s, x.end_s))
+            .collect();
+        if !steps.is_empty() {
+            s.in_bout_cadence_spm
+                .push(60.0 / mean(&steps), r.cadence_steps_per_min);
+        }
+        if !inner.is_empty() {
+            let length = mean(&inner.iter().map(|x| x.length_m).collect::<Vec<_>>());
+            let duration = mean(&inner.iter().map(|x| x.duration_s).collect::<Vec<_>>());
+            s.in_bout_stride_length_m
+                .push(length, r.avg_stride_length_m);
+            s.in_bout_speed_mps
+                .push(length / duration, r.walking_speed_mps);
+        }
         let best = a
             .bouts
             .iter()
@@ -484,12 +518,41 @@ pub fn format_table(results: &[TrialScore]) -> String {
     for r in results {
         row(&mut s, &r.trial, &r.system, &r.score);
     }
+    let tests: Vec<String> = {
+        let mut t: Vec<String> = results
+            .iter()
+            .filter_map(|r| r.trial.split('_').nth(1).map(str::to_owned))
+            .collect();
+        t.sort();
+        t.dedup();
+        t
+    };
     for system in ["INDIP", "Stereophoto"] {
+        for test in &tests {
+            let mut group = Score::default();
+            for r in results
+                .iter()
+                .filter(|r| r.system == system && r.trial.split('_').nth(1) == Some(test))
+            {
+                group.add(&r.score);
+            }
+            row(&mut s, &format!("{test} (pooled)"), system, &group);
+        }
         let mut all = Score::default();
         for r in results.iter().filter(|r| r.system == system) {
             all.add(&r.score);
         }
         row(&mut s, "ALL (pooled)", system, &all);
+        let _ = writeln!(
+            s,
+            "  {system}: inside the reference bouts (block level): cadence MAE {} steps/min (bias {}), walking speed MAE {} m/s (bias {}), stride length MAE {} m (bias {})",
+            f(all.in_bout_cadence_spm.mae(), 1),
+            f(all.in_bout_cadence_spm.bias(), 1),
+            f(all.in_bout_speed_mps.mae(), 3),
+            f(all.in_bout_speed_mps.bias(), 3),
+            f(all.in_bout_stride_length_m.mae(), 3),
+            f(all.in_bout_stride_length_m.bias(), 3)
+        );
         let _ = writeln!(
             s,
             "  {system}: bias (ours − reference): stride length {} m, stride duration {} s, speed {} m/s, stance {} s, swing {} s; bout cadence {} steps/min, speed {} m/s; IC timing bias {} ms; bouts matched {}/{}",

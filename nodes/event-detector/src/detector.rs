@@ -329,17 +329,25 @@ impl EventDetector {
         let step_period_s = period.map_or(0.55, |(lag, _)| lag as f64 / fs);
         let sigma =
             (p.smoothing_fraction * step_period_s).clamp(p.min_smoothing_s, p.max_smoothing_s) * fs;
-        let smooth = signal::gaussian(&av, sigma);
-        let rise = signal::derivative(&smooth);
-        let descent = signal::derivative(&signal::gaussian(&smooth, sigma));
-        let prominence = p.prominence_fraction * signal::std(&smooth[fa..fb]);
+        // Smoothing only over the part of the buffer that [a, b)'s contacts can reach.
+        let reach = (2.0 * step_period_s * fs + 8.0 * sigma).ceil() as usize + 2;
+        let (lo, hi) = (ia.saturating_sub(reach), (ib + reach).min(av.len()));
+        let smooth_part = signal::gaussian(&av[lo..hi], sigma);
+        let mut smooth = vec![f64::NAN; av.len()];
+        smooth[lo..hi].copy_from_slice(&smooth_part);
+        let mut rise = vec![f64::NAN; av.len()];
+        rise[lo..hi].copy_from_slice(&signal::derivative(&smooth_part));
+        let mut descent = vec![f64::NAN; av.len()];
+        descent[lo..hi]
+            .copy_from_slice(&signal::derivative(&signal::gaussian(&smooth_part, sigma)));
+        let prominence = p.prominence_fraction * signal::std(&signal::gaussian(&av[fa..fb], sigma));
         let step = (step_period_s * fs).round() as usize;
         let near = (0.4 * step_period_s * fs).round().max(1.0) as usize;
 
-        let side_signal: Vec<f64> = {
-            let short = signal::gaussian(&yaw, p.side_smoothing_s * fs);
-            let trend = signal::gaussian(&yaw, p.side_trend_s * fs);
-            short.iter().zip(&trend).map(|(s, t)| s - t).collect()
+        // Band-passed yaw rate, only where a contact needs it.
+        let side_at = |j: usize| {
+            signal::gaussian_at(&yaw, p.side_smoothing_s * fs, j)
+                - signal::gaussian_at(&yaw, p.side_trend_s * fs, j)
         };
 
         // Final-contact candidates: steepest descents, kept until the next contact.
@@ -374,9 +382,10 @@ impl EventDetector {
             let j = (onset_from..=i)
                 .max_by(|&x, &y| rise[x].total_cmp(&rise[y]))
                 .unwrap_or(i);
-            let side = if side_signal[j] > 0.0 {
+            let band = side_at(j);
+            let side = if band > 0.0 {
                 Side::Right
-            } else if side_signal[j] < 0.0 {
+            } else if band < 0.0 {
                 Side::Left
             } else {
                 Side::Unknown
@@ -444,9 +453,9 @@ impl EventDetector {
         out: &mut Vec<Detection>,
     ) {
         let p = self.p;
-        let smooth = signal::gaussian(yaw, p.turn_smoothing_s * fs);
-        for i in ia..ib.min(smooth.len()) {
-            let rate_dps = smooth[i].to_degrees();
+        for i in ia..ib.min(yaw.len()) {
+            let rate = signal::gaussian_at(yaw, p.turn_smoothing_s * fs, i);
+            let rate_dps = rate.to_degrees();
             let dt = if i > 0 { t[i] - t[i - 1] } else { 1.0 / fs };
             if rate_dps.abs() > p.turn_bound_dps {
                 let same_direction = self.turn.is_some_and(|o| {
@@ -461,7 +470,7 @@ impl EventDetector {
                     angle_rad: 0.0,
                     peak_dps: 0.0,
                 });
-                o.angle_rad += smooth[i] * dt;
+                o.angle_rad += rate * dt;
                 o.peak_dps = o.peak_dps.max(rate_dps.abs());
                 o.last_s = t[i];
             } else if let Some(o) = self.turn.take() {

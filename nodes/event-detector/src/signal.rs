@@ -27,6 +27,25 @@ pub fn gaussian(x: &[f64], sigma: f64) -> Vec<f64> {
         .collect()
 }
 
+/// One value of [`gaussian`]: the smoothed `x` at index `i` (the same arithmetic).
+pub fn gaussian_at(x: &[f64], sigma: f64, i: usize) -> f64 {
+    if sigma <= 0.0 || x.is_empty() {
+        return x.get(i).copied().unwrap_or(f64::NAN);
+    }
+    let half = (4.0 * sigma).ceil() as isize;
+    let (n, i) = (x.len() as isize, i as isize);
+    let (mut sum, mut weight) = (0.0, 0.0);
+    for k in -half..=half {
+        let j = i + k;
+        if (0..n).contains(&j) {
+            let w = (-(k * k) as f64 / (2.0 * sigma * sigma)).exp();
+            sum += w * x[j as usize];
+            weight += w;
+        }
+    }
+    sum / weight
+}
+
 /// Central-difference derivative per sample (one-sided at the ends).
 pub fn derivative(x: &[f64]) -> Vec<f64> {
     let n = x.len();
