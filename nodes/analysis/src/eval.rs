@@ -30,9 +30,105 @@ pub struct EvalArgs {
     /// Step-length multiplier (default: the analysis default)
     #[arg(long)]
     pub step_factor: Option<f64>,
+    /// Score analyses already made (gait-analysis/1 JSON files named TRIAL.json, e.g. another
+    /// tool's output) instead of running ours
+    #[arg(long)]
+    pub analyses: Option<PathBuf>,
     /// Write every figure as JSON
     #[arg(long)]
     pub json: Option<PathBuf>,
+}
+
+/// An analysis from a gait-analysis/1 JSON file (what `gait analyze --json` writes; other tools'
+/// results converted to it are scored the same way).
+pub fn analysis_from_json(v: &serde_json::Value) -> anyhow::Result<Analysis> {
+    use gait_event_detector::GaitEvent;
+    use gait_parameter_estimator::estimator::Stat;
+    use gait_parameter_estimator::{Bout, Step, Stride};
+    let f = |x: &serde_json::Value, k: &str| x.get(k).and_then(|v| v.as_f64()).unwrap_or(f64::NAN);
+    let bout_of = |x: &serde_json::Value| x.get("bout").and_then(|v| v.as_u64()).unwrap_or(0);
+    let side =
+        |x: &serde_json::Value| parse_side(x.get("side").and_then(|v| v.as_str()).unwrap_or(""));
+    let list = |k: &str| {
+        v.get(k)
+            .and_then(|l| l.as_array())
+            .cloned()
+            .unwrap_or_default()
+    };
+    let mut a = Analysis::default();
+    for e in list("events") {
+        let kind = match e.get("type").and_then(|t| t.as_str()) {
+            Some("initial_contact") => EventKind::InitialContact,
+            Some("final_contact") => EventKind::FinalContact,
+            other => bail!("event type {other:?}"),
+        };
+        a.events.push(GaitEvent {
+            t_s: f(&e, "t_s"),
+            kind,
+            side: side(&e),
+            bout: bout_of(&e),
+            index: 0,
+            step_period_s: 0.0,
+            decided_at_s: 0.0,
+        });
+    }
+    for s in list("steps") {
+        a.steps.push(Step {
+            index: 0,
+            bout: bout_of(&s),
+            side: side(&s),
+            start_s: f(&s, "start_s"),
+            end_s: f(&s, "end_s"),
+            duration_s: f(&s, "duration_s"),
+            length_m: f(&s, "length_m"),
+            excursion_m: f64::NAN,
+        });
+    }
+    for s in list("strides") {
+        let o = |k: &str| Some(f(&s, k)).filter(|x| x.is_finite());
+        a.strides.push(Stride {
+            index: 0,
+            bout: bout_of(&s),
+            side: side(&s),
+            start_s: f(&s, "start_s"),
+            end_s: f(&s, "end_s"),
+            length_m: f(&s, "length_m"),
+            duration_s: f(&s, "duration_s"),
+            speed_mps: f(&s, "speed_mps"),
+            stance_s: o("stance_s"),
+            swing_s: o("swing_s"),
+            double_support_s: o("double_support_s"),
+        });
+    }
+    for b in list("bouts") {
+        let index = b.get("index").and_then(|v| v.as_u64()).unwrap_or(0);
+        a.bouts.push(Bout {
+            index,
+            start_s: f(&b, "start_s"),
+            end_s: f(&b, "end_s"),
+            n_steps: b.get("n_steps").and_then(|v| v.as_u64()).unwrap_or(0) as usize,
+            n_strides: 0,
+            cadence_steps_per_min: f(&b, "cadence_steps_per_min"),
+            walking_speed_mps: f(&b, "walking_speed_mps"),
+            stride_length_m: Stat {
+                mean: f(&b, "stride_length_m"),
+                sd: f64::NAN,
+                count: 0,
+            },
+            step_length_m: Stat::default(),
+            step_time_s: Stat::default(),
+            stride_time_s: Stat::default(),
+            stance_s: Stat::default(),
+            swing_s: Stat::default(),
+            stance_percent: Stat::default(),
+            double_support_s: Stat::default(),
+            step_time_cv_percent: f64::NAN,
+            step_time_asymmetry_percent: f64::NAN,
+            step_length_asymmetry_percent: f64::NAN,
+            pelvis: Vec::new(),
+        });
+    }
+    Ok(a)
 }
 
 #[derive(Debug, Clone, serde::Deserialize)]
@@ -427,8 +523,17 @@ fn evaluate_trial(reference: &Path, args: &EvalArgs) -> anyhow::Result<Vec<Trial
     if let Some(k) = args.step_factor {
         analyze.step_factor = k;
     }
-    let config = config(&analyze)?;
-    let analysis = analyze_file(&imu, Some(&args.axes), None, &config)?;
+    let analysis = match &args.analyses {
+        Some(dir) => {
+            let path = dir.join(format!("{name}.json"));
+            let v: serde_json::Value = serde_json::from_slice(
+                &std::fs::read(&path).with_context(|| format!("cannot read {}", path.display()))?,
+            )
+            .with_context(|| format!("{} is not JSON", path.display()))?;
+            analysis_from_json(&v).with_context(|| path.display().to_string())?
+        }
+        None => analyze_file(&imu, Some(&args.axes), None, &config(&analyze)?)?,
+    };
     let mut out = Vec::new();
     for system in ["INDIP", "Stereophoto"] {
         let bouts: Vec<RefBout> = match json["systems"]
