@@ -20,9 +20,12 @@ pub struct AnalyzeArgs {
     /// Where each sensor axis points in the body (x forward, y left, z up); needed for the pelvis angles only
     #[arg(long)]
     pub axes: Option<AxisMap>,
-    /// Height of the sensor above the floor when standing (the pendulum length), m
-    #[arg(long, default_value_t = 0.9)]
-    pub leg_length: f64,
+    /// Height of the sensor above the floor when standing (the pendulum length), m [default: 0.6 × --height, else 1.0]
+    #[arg(long, conflicts_with = "height")]
+    pub leg_length: Option<f64>,
+    /// The patient's height, m: the sensor height is taken as 0.6 × height (mobgap-lab: 0.58–0.62)
+    #[arg(long)]
+    pub height: Option<f64>,
     /// Multiplier of the inverted pendulum's step length
     #[arg(long, default_value_t = EstimatorParams::default().step_length_factor)]
     pub step_factor: f64,
@@ -37,13 +40,29 @@ pub struct AnalyzeArgs {
     pub filter: FilterArgs,
 }
 
-pub fn config(args: &AnalyzeArgs) -> anyhow::Result<AnalysisConfig> {
-    if !(args.leg_length.is_finite() && (0.3..=1.5).contains(&args.leg_length)) {
-        bail!(
-            "--leg-length {}: give the sensor's height above the floor in metres (0.3–1.5)",
-            args.leg_length
-        );
+/// The pendulum length from --leg-length or --height.
+pub fn leg_length(leg_length: Option<f64>, height: Option<f64>) -> anyhow::Result<f64> {
+    if let Some(h) = height
+        && !(h.is_finite() && (0.8..=2.5).contains(&h))
+    {
+        bail!("--height {h}: give the patient's height in metres (0.8–2.5)");
     }
+    let l = leg_length.unwrap_or_else(|| {
+        height.map_or(EstimatorParams::default().leg_length_m, |h| {
+            SENSOR_HEIGHT_RATIO * h
+        })
+    });
+    if !(l.is_finite() && (0.3..=1.5).contains(&l)) {
+        bail!("--leg-length {l}: give the sensor's height above the floor in metres (0.3–1.5)");
+    }
+    Ok(l)
+}
+
+/// Sensor height / body height of mobgap-lab's participants (0.606, 0.617, 0.580).
+pub const SENSOR_HEIGHT_RATIO: f64 = 0.6;
+
+pub fn config(args: &AnalyzeArgs) -> anyhow::Result<AnalysisConfig> {
+    let leg_length_m = leg_length(args.leg_length, args.height)?;
     if !(args.step_factor.is_finite() && (0.5..=2.0).contains(&args.step_factor)) {
         bail!(
             "--step-factor {}: expected a multiplier between 0.5 and 2",
@@ -55,7 +74,7 @@ pub fn config(args: &AnalyzeArgs) -> anyhow::Result<AnalysisConfig> {
         orientation,
         detector: DetectorParams::default(),
         parameters: EstimatorParams {
-            leg_length_m: args.leg_length,
+            leg_length_m,
             step_length_factor: args.step_factor,
             ..EstimatorParams::default()
         },
@@ -135,7 +154,8 @@ pub fn to_json(a: &Analysis, input: &Path, config: &AnalysisConfig) -> serde_jso
         .iter()
         .filter(|s| bouts.contains(&s.bout))
         .map(|s| json!({"start_s": s.start_s, "end_s": s.end_s, "side": side(s.side), "duration_s": s.duration_s,
-            "length_m": num(s.length_m), "pelvis_excursion_m": num(s.excursion_m), "bout": s.bout}))
+            "length_m": num(s.length_m), "pelvis_excursion_m": num(s.excursion_m), "bout": s.bout,
+            "in_turn": a.turns.iter().any(|t| t.start_s < s.end_s && t.end_s > s.start_s)}))
         .collect();
     let strides: Vec<_> = a
         .strides

@@ -514,7 +514,8 @@ fn evaluate_trial(reference: &Path, args: &EvalArgs) -> anyhow::Result<Vec<Trial
     let mut analyze = AnalyzeArgs {
         input: imu.clone(),
         axes: Some(args.axes),
-        leg_length: leg,
+        leg_length: Some(leg),
+        height: None,
         step_factor: gait_parameter_estimator::EstimatorParams::default().step_length_factor,
         json: None,
         csv: None,

@@ -31,7 +31,8 @@ pub struct EstimatorParams {
 impl Default for EstimatorParams {
     fn default() -> Self {
         EstimatorParams {
-            leg_length_m: 0.9,
+            // ≈ 0.6 × 1.66 m, a typical adult's sensor height (mobgap-lab: 0.96–1.08 m).
+            leg_length_m: 1.0,
             step_length_factor: 1.06,
             min_bout_steps: 4,
             max_step_s: 1.5,

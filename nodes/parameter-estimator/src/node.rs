@@ -18,7 +18,7 @@ use crate::estimator::{EstimatorParams, Output, ParameterEstimator, PelvisSample
 #[derive(clap::Args, Debug, Clone)]
 pub struct ParameterEstimatorArgs {
     /// Height of the sensor above the floor when standing (the pendulum length), m
-    #[arg(long, default_value_t = 0.9)]
+    #[arg(long, default_value_t = EstimatorParams::default().leg_length_m)]
     pub leg_length: f64,
     /// Multiplier of the inverted pendulum's step length
     #[arg(long, default_value_t = EstimatorParams::default().step_length_factor)]
