@@ -342,7 +342,8 @@ impl EventDetector {
             .copy_from_slice(&signal::derivative(&signal::gaussian(&smooth_part, sigma)));
         let prominence = p.prominence_fraction * signal::std(&signal::gaussian(&av[fa..fb], sigma));
         let step = (step_period_s * fs).round() as usize;
-        let near = (0.4 * step_period_s * fs).round().max(1.0) as usize;
+        // A step is the largest peak within ± half a step: two peaks closer than that cannot both be steps.
+        let near = (0.5 * step_period_s * fs).round().max(1.0) as usize;
 
         // Band-passed yaw rate, only where a contact needs it.
         let side_at = |j: usize| {
