@@ -1,6 +1,6 @@
 # A simulated sensor unit walking, over a pseudo-terminal, through the serial bridge, the
-# calibrator (SI units; the simulated unit is mounted in body axes) and the orientation filter,
-# recorded.
+# calibrator (SI units; the simulated unit is mounted in body axes), the orientation filter, the
+# event detector and the parameter estimator (steps printed live, the table at the end), recorded.
 #   cargo build --bins && target/debug/gait launch launch/demo.yaml
 # The simulator streams 30 s of walking at 238 Hz over a Bluetooth-like link (bursts, a few
 # corrupted bytes) and then ends the launch; the recording is in recordings/out/.
@@ -12,6 +12,10 @@ nodes:
     params:
       output: recordings/out
       meta: protocol=simulated-walk
+  - id: parameter-estimator
+    bin: gait-parameter-estimator
+  - id: event-detector
+    bin: gait-event-detector
   - id: orientation-filter
     bin: gait-orientation-filter
   - id: calibrator

@@ -1,7 +1,6 @@
 //! `gait analyze`: a recording or an IMU CSV → events, steps, strides, walking bouts, pelvis
 //! curves; JSON, CSV tables and a readable summary.
 use std::collections::BTreeSet;
-use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, bail};
@@ -10,6 +9,7 @@ use gait_import::AxisMap;
 use gait_orientation_filter::offline::{FilterArgs, read_input, write_atomically};
 use gait_parameter_estimator::EstimatorParams;
 use gait_parameter_estimator::estimator::Stat;
+use gait_parameter_estimator::session::{Session, Summary};
 
 use crate::pipeline::{Analysis, AnalysisConfig, Pipeline};
 
@@ -88,6 +88,17 @@ pub fn analyze_file(
     fs: Option<f64>,
     config: &AnalysisConfig,
 ) -> anyhow::Result<Analysis> {
+    analyze_file_with(input, axes, fs, config, false)
+}
+
+/// [`analyze_file`], optionally keeping the vertical-acceleration trace (for the report).
+pub fn analyze_file_with(
+    input: &Path,
+    axes: Option<&AxisMap>,
+    fs: Option<f64>,
+    config: &AnalysisConfig,
+    trace: bool,
+) -> anyhow::Result<Analysis> {
     let mut data = read_input(input, axes)?;
     if let Some(fs) = fs {
         for (i, s) in data.samples.iter_mut().enumerate() {
@@ -101,6 +112,9 @@ pub fn analyze_file(
         indicatif::ProgressBar::hidden()
     };
     let mut pipeline = Pipeline::new(config);
+    if trace {
+        pipeline = pipeline.keep_trace();
+    }
     for (i, s) in data.samples.iter().enumerate() {
         pipeline.push(*s);
         if i % 100_000 == 0 {
@@ -197,7 +211,7 @@ pub fn to_json(a: &Analysis, input: &Path, config: &AnalysisConfig) -> serde_jso
         "strides": strides,
         "bouts": bouts_json,
         "turns": a.turns,
-        "summary": {"n_bouts": a.bouts.len(), "n_steps": s.steps, "n_strides": s.strides, "walking_time_s": s.walking_s,
+        "summary": {"n_bouts": a.bouts.len(), "n_steps": reported_steps(a), "n_steady_steps": s.steps, "n_steady_strides": s.strides, "walking_time_s": s.walking_s,
             "cadence_steps_per_min": num(s.cadence), "walking_speed_mps": num(s.speed), "stride_length_m": num(s.stride_length),
             "step_length_m": num(s.step_length), "step_time_s": num(s.step_time), "stride_time_s": num(s.stride_time),
             "stance_percent": num(s.stance_percent), "swing_percent": num(100.0 - s.stance_percent),
@@ -205,155 +219,27 @@ pub fn to_json(a: &Analysis, input: &Path, config: &AnalysisConfig) -> serde_jso
     })
 }
 
-#[derive(Debug, Clone, Copy)]
-pub struct Summary {
-    pub steps: usize,
-    pub strides: usize,
-    pub walking_s: f64,
-    pub cadence: f64,
-    pub speed: f64,
-    pub stride_length: f64,
-    pub step_length: f64,
-    pub step_time: f64,
-    pub stride_time: f64,
-    pub stance_percent: f64,
-    pub step_time_cv: f64,
-}
-
-/// Over every step and stride of the reported bouts.
-pub fn summary(a: &Analysis) -> Summary {
-    let bouts: BTreeSet<u64> = a.bouts.iter().map(|b| b.index).collect();
-    let steps: Vec<_> = a.steps.iter().filter(|s| bouts.contains(&s.bout)).collect();
-    let strides: Vec<_> = a
-        .strides
-        .iter()
-        .filter(|s| bouts.contains(&s.bout))
-        .collect();
-    let step_time = Stat::of(steps.iter().map(|s| s.duration_s));
-    let stride_length = Stat::of(strides.iter().map(|s| s.length_m)).mean;
-    let stride_time = Stat::of(strides.iter().map(|s| s.duration_s)).mean;
-    Summary {
-        steps: steps.len(),
-        strides: strides.len(),
-        walking_s: a.bouts.iter().map(|b| b.end_s - b.start_s).sum(),
-        cadence: 60.0 / step_time.mean,
-        speed: stride_length / stride_time,
-        stride_length,
-        step_length: Stat::of(steps.iter().map(|s| s.length_m)).mean,
-        step_time: step_time.mean,
-        stride_time,
-        stance_percent: Stat::of(
-            strides
-                .iter()
-                .filter_map(|s| s.stance_s.map(|x| 100.0 * x / s.duration_s)),
-        )
-        .mean,
-        step_time_cv: 100.0 * step_time.sd / step_time.mean,
+/// The session's steps, strides, bouts and turns as [`gait_parameter_estimator::session`] reads them.
+pub fn session(a: &Analysis) -> Session<'_> {
+    Session {
+        steps: &a.steps,
+        strides: &a.strides,
+        bouts: &a.bouts,
+        turns: a.turns.len(),
     }
 }
 
-/// The thesis's table 4.3 in words: the session's parameters, left and right.
+pub fn summary(a: &Analysis) -> Summary {
+    session(a).summary()
+}
+
+pub fn reported_steps(a: &Analysis) -> usize {
+    session(a).reported_steps()
+}
+
+/// The thesis's table 4.3 in words.
 pub fn table(a: &Analysis) -> String {
-    let mut s = String::new();
-    let bouts: BTreeSet<u64> = a.bouts.iter().map(|b| b.index).collect();
-    let steps: Vec<_> = a.steps.iter().filter(|s| bouts.contains(&s.bout)).collect();
-    let strides: Vec<_> = a
-        .strides
-        .iter()
-        .filter(|s| bouts.contains(&s.bout))
-        .collect();
-    let sum = summary(a);
-    let side_stat = |side: Side, f: &dyn Fn(&gait_parameter_estimator::Step) -> f64| {
-        Stat::of(steps.iter().filter(|s| s.side == side).map(|s| f(s)))
-    };
-    let stride_stat = |side: Side, f: &dyn Fn(&gait_parameter_estimator::Stride) -> Option<f64>| {
-        Stat::of(
-            strides
-                .iter()
-                .filter(|s| s.side == side)
-                .filter_map(|s| f(s)),
-        )
-    };
-    let fmt = |st: Stat, p: usize| {
-        if st.count == 0 {
-            "—".to_owned()
-        } else {
-            format!("{:.p$} ± {:.p$}", st.mean, st.sd)
-        }
-    };
-    let _ = writeln!(
-        s,
-        "{} walking bout(s), {} steps, {} strides, {:.1} s walking, {} turn(s)",
-        a.bouts.len(),
-        sum.steps,
-        sum.strides,
-        sum.walking_s,
-        a.turns.len()
-    );
-    let _ = writeln!(s, "{:<28} {:>18} {:>18}", "parameter", "left", "right");
-    let row = |s: &mut String, name: &str, l: String, r: String| {
-        let _ = writeln!(s, "{name:<28} {l:>18} {r:>18}");
-    };
-    row(
-        &mut s,
-        "step length (m)",
-        fmt(side_stat(Side::Left, &|x| x.length_m), 2),
-        fmt(side_stat(Side::Right, &|x| x.length_m), 2),
-    );
-    row(
-        &mut s,
-        "step time (s)",
-        fmt(side_stat(Side::Left, &|x| x.duration_s), 3),
-        fmt(side_stat(Side::Right, &|x| x.duration_s), 3),
-    );
-    row(
-        &mut s,
-        "stride length (m)",
-        fmt(stride_stat(Side::Left, &|x| Some(x.length_m)), 2),
-        fmt(stride_stat(Side::Right, &|x| Some(x.length_m)), 2),
-    );
-    row(
-        &mut s,
-        "stride time (s)",
-        fmt(stride_stat(Side::Left, &|x| Some(x.duration_s)), 3),
-        fmt(stride_stat(Side::Right, &|x| Some(x.duration_s)), 3),
-    );
-    row(
-        &mut s,
-        "stance (s)",
-        fmt(stride_stat(Side::Left, &|x| x.stance_s), 3),
-        fmt(stride_stat(Side::Right, &|x| x.stance_s), 3),
-    );
-    row(
-        &mut s,
-        "swing (s)",
-        fmt(stride_stat(Side::Left, &|x| x.swing_s), 3),
-        fmt(stride_stat(Side::Right, &|x| x.swing_s), 3),
-    );
-    row(
-        &mut s,
-        "double support (s)",
-        fmt(stride_stat(Side::Left, &|x| x.double_support_s), 3),
-        fmt(stride_stat(Side::Right, &|x| x.double_support_s), 3),
-    );
-    let f = |v: f64, p: usize| {
-        if v.is_finite() {
-            format!("{v:.p$}")
-        } else {
-            "—".to_owned()
-        }
-    };
-    let _ = writeln!(
-        s,
-        "cadence {} steps/min, walking speed {} m/s, stride length {} m, stance {} % / swing {} % of the cycle, step-time CV {} %",
-        f(sum.cadence, 1),
-        f(sum.speed, 2),
-        f(sum.stride_length, 2),
-        f(sum.stance_percent, 1),
-        f(100.0 - sum.stance_percent, 1),
-        f(sum.step_time_cv, 1)
-    );
-    s
+    session(a).table()
 }
 
 fn write_csv(path: &Path, header: &[&str], rows: Vec<Vec<String>>) -> anyhow::Result<()> {

@@ -28,6 +28,9 @@ pub struct Analysis {
     pub steps: Vec<Step>,
     pub strides: Vec<Stride>,
     pub bouts: Vec<Bout>,
+    /// (t_s, vertical acceleration) of every sample, when asked for (the report's plot).
+    #[serde(skip)]
+    pub trace: Vec<[f64; 2]>,
 }
 
 /// The pelvis's motion as the event detector and the estimator read it.
@@ -53,6 +56,7 @@ pub struct Pipeline {
     detector: EventDetector,
     estimator: ParameterEstimator,
     pub analysis: Analysis,
+    keep_trace: bool,
 }
 
 impl Pipeline {
@@ -62,7 +66,14 @@ impl Pipeline {
             detector: EventDetector::new(config.detector),
             estimator: ParameterEstimator::new(config.parameters),
             analysis: Analysis::default(),
+            keep_trace: false,
         }
+    }
+
+    /// Keeps the vertical acceleration of every sample in `Analysis::trace`.
+    pub fn keep_trace(mut self) -> Self {
+        self.keep_trace = true;
+        self
     }
 
     pub fn push(&mut self, s: ImuSample) {
@@ -75,6 +86,9 @@ impl Pipeline {
     fn feed(&mut self, estimates: Vec<Estimate>) {
         for e in estimates {
             let (m, p) = motion(&e);
+            if self.keep_trace {
+                self.analysis.trace.push([m.t_s, m.vertical_acc_mps2]);
+            }
             self.estimator.push_sample(p);
             let detections = self.detector.push(m);
             self.detections(detections);

@@ -50,6 +50,8 @@ enum Command {
     OrientationEval(gait_orientation_filter::offline::EvalArgs),
     /// Gait analysis of a recording or IMU CSV: events, steps, strides, walking bouts, pelvis angles over the gait cycle
     Analyze(gait_analysis::analyze::AnalyzeArgs),
+    /// One self-contained HTML report of a session (a recording, an IMU CSV or an analysis JSON)
+    Report(gait_analysis::report::ReportArgs),
     /// `gait analyze` against reference systems (mobgap-lab format: INDIP and Stereophoto)
     AnalyzeEval(gait_analysis::eval::EvalArgs),
     /// Rewrite a killed recorder's .mcap.part (or a damaged file) into a complete recording
@@ -167,6 +169,12 @@ async fn run(cli: Cli) -> anyhow::Result<()> {
             let table =
                 tokio::task::spawn_blocking(move || gait_analysis::analyze::run(&args)).await??;
             print!("{table}");
+            Ok(())
+        }
+        Command::Report(args) => {
+            let summary =
+                tokio::task::spawn_blocking(move || gait_analysis::report::run(&args)).await??;
+            eprintln!("{summary}");
             Ok(())
         }
         Command::AnalyzeEval(args) => {

@@ -41,6 +41,11 @@ fn statistic(s: &Stat) -> Option<Statistic> {
 
 struct Wiring {
     core: ParameterEstimator,
+    /// Everything published, for the end-of-session table.
+    steps_done: Vec<crate::estimator::Step>,
+    strides_done: Vec<crate::estimator::Stride>,
+    bouts_done: Vec<crate::estimator::Bout>,
+    turns: usize,
     device: String,
     t0_ns: Option<u64>,
     steps: Publisher<StepMessage>,
@@ -100,6 +105,15 @@ impl Wiring {
         for o in outputs {
             match o {
                 Output::Step(s) => {
+                    println!(
+                        "step {:>4} {:<5} {:>5.2} m {:>5.2} s ({:.0} steps/min)",
+                        s.index,
+                        format!("{:?}", s.side).to_lowercase(),
+                        s.length_m,
+                        s.duration_s,
+                        60.0 / s.duration_s
+                    );
+                    self.steps_done.push(s);
                     let mut m = StepMessage {
                         header: header(s.end_s, &self.device),
                         step_index: s.index,
@@ -116,6 +130,7 @@ impl Wiring {
                     self.steps.put(&mut m).await?;
                 }
                 Output::Stride(s) => {
+                    self.strides_done.push(s);
                     let mut m = StrideMessage {
                         header: header(s.end_s, &self.device),
                         stride_index: s.index,
@@ -136,6 +151,16 @@ impl Wiring {
                     self.strides.put(&mut m).await?;
                 }
                 Output::Bout(b) => {
+                    println!(
+                        "bout {}: {} steps in {:.1} s, cadence {:.1} steps/min, speed {:.2} m/s, stride length {:.2} m",
+                        b.index,
+                        b.n_steps,
+                        b.end_s - b.start_s,
+                        b.cadence_steps_per_min,
+                        b.walking_speed_mps,
+                        b.stride_length_m.mean
+                    );
+                    self.bouts_done.push(b.clone());
                     let mut m = WalkingBout {
                         header: header(b.end_s, &self.device),
                         bout_index: b.index,
@@ -211,8 +236,15 @@ pub async fn run(args: ParameterEstimatorArgs) -> anyhow::Result<()> {
     let mut events = node
         .inbox::<GaitEventMessage>(&keys::stream(&args.device, keys::EVENTS))
         .await?;
+    let mut turns = node
+        .inbox::<gait_schemas::v1::Turn>(&keys::stream(&args.device, keys::TURNS))
+        .await?;
     let mut w = Wiring {
         core: ParameterEstimator::new(params),
+        steps_done: Vec::new(),
+        strides_done: Vec::new(),
+        bouts_done: Vec::new(),
+        turns: 0,
         device: args.device.clone(),
         t0_ns: None,
         steps: node.publisher::<StepMessage>(keys::STEPS).await?,
@@ -227,6 +259,7 @@ pub async fn run(args: ParameterEstimatorArgs) -> anyhow::Result<()> {
             _ = &mut shutdown => break,
             r = samples.recv() => match r { Some(r) => w.sample(&r.message), None => break },
             r = events.recv() => match r { Some(r) => w.event(&r.message).await?, None => break },
+            r = turns.recv() => match r { Some(_) => w.turns += 1, None => break },
         }
     }
     while let Ok(Some(r)) = tokio::time::timeout(Duration::from_millis(100), samples.recv()).await {
@@ -237,6 +270,15 @@ pub async fn run(args: ParameterEstimatorArgs) -> anyhow::Result<()> {
     }
     let tail = w.core.finish();
     w.publish(tail).await?;
+    let session = crate::session::Session {
+        steps: &w.steps_done,
+        strides: &w.strides_done,
+        bouts: &w.bouts_done,
+        turns: w.turns,
+    };
+    if !w.bouts_done.is_empty() {
+        println!("\n{}", session.table());
+    }
     tokio::time::sleep(Duration::from_millis(300)).await;
     let _ = node.close().await;
     Ok(())
