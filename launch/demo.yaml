@@ -1,6 +1,7 @@
 # A simulated sensor unit walking, over a pseudo-terminal, through the serial bridge, the
 # calibrator (SI units; the simulated unit is mounted in body axes), the orientation filter, the
-# event detector and the parameter estimator (steps printed live, the table at the end), recorded.
+# event detector and the parameter estimator (steps printed live, the table at the end), recorded,
+# and served live to Foxglove on ws://127.0.0.1:8765 (layout: launch/foxglove-layout.json).
 #   cargo build --bins && target/debug/gait launch launch/demo.yaml
 # The simulator streams 30 s of walking at 238 Hz over a Bluetooth-like link (bursts, a few
 # corrupted bytes) and then ends the launch; the recording is in recordings/out/.
@@ -12,6 +13,8 @@ nodes:
     params:
       output: recordings/out
       meta: protocol=simulated-walk
+  - id: foxglove-bridge
+    bin: gait-foxglove-bridge
   - id: parameter-estimator
     bin: gait-parameter-estimator
   - id: event-detector

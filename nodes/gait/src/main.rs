@@ -44,6 +44,8 @@ enum Command {
     EventDetector(gait_event_detector::node::EventDetectorArgs),
     /// The parameter-estimator node: orientation + events -> steps, strides, walking bouts
     ParameterEstimator(gait_parameter_estimator::node::ParameterEstimatorArgs),
+    /// The Foxglove bridge: every gait/** stream over the Foxglove WebSocket protocol (127.0.0.1:8765)
+    FoxgloveBridge(gait_foxglove_bridge::FoxgloveBridgeArgs),
     /// Per-sample orientation of a recording or IMU CSV (t_s,q_w,q_x,q_y,q_z) with the node's filter
     Orientation(gait_orientation_filter::offline::OrientationArgs),
     /// Orientation errors against an optical reference (BROAD metrics) for every filter
@@ -147,6 +149,7 @@ async fn run(cli: Cli) -> anyhow::Result<()> {
         Command::OrientationFilter(args) => gait_orientation_filter::node::run(args).await,
         Command::EventDetector(args) => gait_event_detector::node::run(args).await,
         Command::ParameterEstimator(args) => gait_parameter_estimator::node::run(args).await,
+        Command::FoxgloveBridge(args) => gait_foxglove_bridge::run(args).await,
         Command::Orientation(args) => {
             let summary =
                 tokio::task::spawn_blocking(move || gait_orientation_filter::offline::run(&args))

@@ -1,0 +1,61 @@
+//! The Foxglove bridge: a third-party client (Python `websockets` speaking the Foxglove SDK's foxglove.sdk.v1)
+//! connects, is advertised the bus's channels with their protobuf schemas, and decodes what it
+//! receives; the bridge listens on loopback only unless told otherwise.
+use std::process::Command;
+use std::time::Duration;
+
+use gait_e2e::*;
+
+#[test]
+fn a_websocket_client_receives_the_bus_and_decodes_it() {
+    let Some(python) = std::env::var_os("GAIT_E2E_PYTHON") else {
+        eprintln!(
+            "SKIPPED: set GAIT_E2E_PYTHON to a Python with tests/e2e/requirements.txt (CI does)"
+        );
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let ws_port = free_port();
+    let walk = repo().join("recordings/lab-walk.mcap");
+    let launch = write_launch(
+        dir.path(),
+        free_port(),
+        &format!(
+            "  - id: foxglove\n    bin: gait-foxglove-bridge\n    params: {{ port: {ws_port} }}\n  - id: orientation\n    bin: gait-orientation-filter\n  - id: replay\n    bin: gait-replay\n    args: ['{}', '--loop']\n    params: {{ rate: 1 }}\n",
+            walk.display()
+        ),
+    );
+    let launcher = start_launch(&launch);
+    std::thread::sleep(Duration::from_secs(3));
+    let client = Command::new(&python)
+        .arg(repo().join("tests/e2e/foxglove_client.py"))
+        .arg(format!("ws://127.0.0.1:{ws_port}"))
+        .arg("5")
+        .output()
+        .expect("running the client");
+    let launch_output = stop_launch(launcher);
+    assert!(
+        client.status.success(),
+        "client: {}\nlaunch: {}",
+        text(&client),
+        text(&launch_output)
+    );
+    let report: serde_json::Value = serde_json::from_slice(&client.stdout).unwrap();
+    eprintln!("{report}");
+    assert_eq!(report["server"], "gait-lab");
+    for (topic, schema) in [
+        ("gait/lb01/imu/calibrated", "gait.v1.ImuCalibrated"),
+        ("gait/lb01/orientation", "gait.v1.Orientation"),
+        ("gait/lb01/tf", "foxglove.FrameTransform"),
+    ] {
+        assert_eq!(report["advertised"][topic], schema, "{topic} advertised");
+        assert!(
+            report["decoded"][topic].as_u64().unwrap_or(0) >= 100,
+            "{topic}: {report}"
+        );
+    }
+    assert!(
+        report["failed"].as_object().unwrap().is_empty(),
+        "undecodable messages: {report}"
+    );
+}
