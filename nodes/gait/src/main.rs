@@ -56,6 +56,8 @@ enum Command {
     Report(gait_analysis::report::ReportArgs),
     /// `gait analyze` against reference systems (mobgap-lab format: INDIP and Stereophoto)
     AnalyzeEval(gait_analysis::eval::EvalArgs),
+    /// The session catalogue: list and filter the recordings of a folder (an SQLite index rebuilt from the files)
+    Sessions(gait_catalogue::SessionsArgs),
     /// Rewrite a killed recorder's .mcap.part (or a damaged file) into a complete recording
     Recover {
         /// The unfinished file (e.g. recordings/20260101-100000_lb01.mcap.part)
@@ -171,6 +173,11 @@ async fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Analyze(args) => {
             let table =
                 tokio::task::spawn_blocking(move || gait_analysis::analyze::run(&args)).await??;
+            print!("{table}");
+            Ok(())
+        }
+        Command::Sessions(args) => {
+            let table = tokio::task::spawn_blocking(move || gait_catalogue::run(&args)).await??;
             print!("{table}");
             Ok(())
         }

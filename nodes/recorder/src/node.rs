@@ -80,7 +80,26 @@ fn parse_key_value(s: &str) -> Result<(String, String), String> {
             "`{k}` would identify a patient; store an opaque subject code instead (e.g. subject=S017)"
         ));
     }
+    if k.eq_ignore_ascii_case("subject") {
+        check_subject_code(v)?;
+    }
     Ok((k.to_owned(), v.to_owned()))
+}
+
+/// A subject code is opaque: 1–24 letters, digits, `-` or `_`, with at least one digit (S017,
+/// 2024-HA-003), so a name cannot pass for one.
+pub fn check_subject_code(v: &str) -> Result<(), String> {
+    let ok = (1..=24).contains(&v.len())
+        && v.bytes()
+            .all(|b| b.is_ascii_alphanumeric() || b == b'-' || b == b'_')
+        && v.bytes().any(|b| b.is_ascii_digit());
+    if ok {
+        Ok(())
+    } else {
+        Err(format!(
+            "subject `{v}` is not an opaque code: use 1–24 letters, digits, - or _ with at least one digit (e.g. S017), never a name"
+        ))
+    }
 }
 
 /// What a finished recording holds.
@@ -409,6 +428,9 @@ mod tests {
         assert!(parse_key_value("subject=S017").is_ok());
         assert!(parse_key_value("Patient_Name=Ana").is_err());
         assert!(parse_key_value("novalue").is_err());
+        assert!(parse_key_value("subject=Ana Lopez").is_err());
+        assert!(parse_key_value("subject=Ana").is_err());
+        assert!(parse_key_value("subject=2024-HA-003").is_ok());
     }
 
     #[test]

@@ -1,0 +1,129 @@
+//! `gait sessions`: the catalogue follows the files (added, changed, removed), filters by
+//! subject, protocol and day, and refuses identifying subject values at recording time.
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use gait_e2e::*;
+use gait_recorder::{RecordingWriter, WriterOptions};
+
+fn recording(path: &Path, session: &[(&str, &str)]) {
+    let mut w = RecordingWriter::create(path, &WriterOptions::default()).unwrap();
+    let meta: BTreeMap<String, String> = session
+        .iter()
+        .map(|(k, v)| (k.to_string(), v.to_string()))
+        .collect();
+    w.write_metadata("session", meta).unwrap();
+    for i in 0..10u64 {
+        w.write(
+            "gait/lb01/imu/calibrated",
+            "gait.v1.ImuCalibrated",
+            i as u32,
+            1_700_000_000_000_000_000 + i * 10_000_000,
+            1_700_000_000_000_000_000 + i * 10_000_000,
+            &[],
+        )
+        .unwrap();
+    }
+    w.finish().unwrap();
+}
+
+fn sessions(dir: &Path, extra: &[&str]) -> serde_json::Value {
+    let d = dir.to_string_lossy();
+    let mut args = vec!["sessions", &d, "--json"];
+    args.extend_from_slice(extra);
+    let out = gait(&args);
+    assert!(out.status.success(), "{}", text(&out));
+    serde_json::from_slice(&out.stdout).unwrap()
+}
+
+#[test]
+fn the_catalogue_follows_the_files() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::create_dir(dir.path().join("2024")).unwrap();
+    recording(
+        &dir.path().join("2024/a.mcap"),
+        &[
+            ("subject", "S017"),
+            ("protocol", "10MWT"),
+            ("start_time", "2024-03-01T10:00:00+00:00"),
+            ("device_id", "lb01"),
+        ],
+    );
+    recording(
+        &dir.path().join("b.mcap"),
+        &[
+            ("subject", "S018"),
+            ("protocol", "TUG"),
+            ("start_time", "2024-05-02T09:00:00+00:00"),
+            ("device_id", "lb02"),
+        ],
+    );
+    assert_eq!(sessions(dir.path(), &[]).as_array().unwrap().len(), 2);
+    let s017 = sessions(dir.path(), &["--subject", "S017"]);
+    assert_eq!(s017.as_array().unwrap().len(), 1);
+    assert_eq!(s017[0]["file"], "2024/a.mcap");
+    assert_eq!(
+        sessions(dir.path(), &["--protocol", "TUG"])[0]["subject"],
+        "S018"
+    );
+    assert_eq!(
+        sessions(dir.path(), &["--since", "2024-04-01"])
+            .as_array()
+            .unwrap()
+            .len(),
+        1
+    );
+    assert_eq!(
+        sessions(dir.path(), &["--until", "2024-03-01"])
+            .as_array()
+            .unwrap()
+            .len(),
+        1
+    );
+    // The files are the truth: a removed file leaves the catalogue, a rewritten one is read again.
+    std::fs::remove_file(dir.path().join("b.mcap")).unwrap();
+    std::fs::remove_file(dir.path().join("2024/a.mcap")).unwrap();
+    recording(
+        &dir.path().join("2024/a.mcap"),
+        &[
+            ("subject", "S099"),
+            ("protocol", "10MWT"),
+            ("start_time", "2024-03-01T10:00:00+00:00"),
+        ],
+    );
+    let now = sessions(dir.path(), &[]);
+    assert_eq!(now.as_array().unwrap().len(), 1);
+    assert_eq!(now[0]["subject"], "S099");
+    // Deleting the index loses nothing.
+    std::fs::remove_file(dir.path().join(".gait-catalogue.sqlite")).unwrap();
+    assert_eq!(sessions(dir.path(), &[]).as_array().unwrap().len(), 1);
+    // A table for people, and an unfinished file reported rather than hidden.
+    std::fs::write(dir.path().join("broken.mcap"), b"not an mcap").unwrap();
+    let out = gait(&["sessions", &dir.path().to_string_lossy()]);
+    let all = text(&out);
+    assert!(
+        out.status.success() && all.contains("S099") && all.contains("not catalogued: broken.mcap"),
+        "{all}"
+    );
+    assert_clean_failure(
+        &gait(&[
+            "sessions",
+            &dir.path().to_string_lossy(),
+            "--since",
+            "March",
+        ]),
+        "YYYY-MM-DD",
+    );
+}
+
+#[test]
+fn a_name_is_not_a_subject_code() {
+    assert_clean_failure(
+        &gait(&["record", "--meta", "subject=Ana Lopez"]),
+        "not an opaque code",
+    );
+    assert_clean_failure(
+        &gait(&["record", "--meta", "patient_name=Ana"]),
+        "would identify a patient",
+    );
+}
