@@ -106,7 +106,7 @@ pub fn analyze_file_with(
         }
     }
     let n = data.samples.len();
-    let bar = if n > 2_000_000 && std::io::IsTerminal::is_terminal(&std::io::stderr()) {
+    let bar = if n > 500_000 && std::io::IsTerminal::is_terminal(&std::io::stderr()) {
         indicatif::ProgressBar::new(n as u64)
     } else {
         indicatif::ProgressBar::hidden()

@@ -222,9 +222,20 @@ pub async fn run(args: ReplayArgs) -> anyhow::Result<ReplayOutcome> {
         messages: 0,
         passes: 0,
     };
+    // Full-speed replays of long files show their progress on a terminal.
+    let bar =
+        if args.rate == 0.0 && !args.repeat && std::io::IsTerminal::is_terminal(&std::io::stderr())
+        {
+            indicatif::ProgressBar::new(messages.len() as u64)
+        } else {
+            indicatif::ProgressBar::hidden()
+        };
     'passes: loop {
         pacer.restart();
-        for m in &messages {
+        for (i, m) in messages.iter().enumerate() {
+            if i % 4096 == 0 {
+                bar.set_position(i as u64);
+            }
             tokio::select! {
                 biased;
                 _ = &mut shutdown => break 'passes,
@@ -236,6 +247,7 @@ pub async fn run(args: ReplayArgs) -> anyhow::Result<ReplayOutcome> {
             }
         }
         outcome.passes += 1;
+        bar.finish_and_clear();
         if !args.repeat {
             break;
         }
