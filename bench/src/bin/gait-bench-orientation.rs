@@ -130,8 +130,11 @@ fn main() -> anyhow::Result<()> {
                 let t = Instant::now();
                 let mut n = 0usize;
                 let mut check = 0.0;
+                let mut out = Vec::with_capacity(64);
                 for s in &samples {
-                    for e in core.push(*s) {
+                    out.clear();
+                    core.push_into(*s, &mut out);
+                    for e in &out {
                         n += 1;
                         check += e.q.w;
                     }

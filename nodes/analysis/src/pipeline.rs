@@ -57,6 +57,8 @@ pub struct Pipeline {
     estimator: ParameterEstimator,
     pub analysis: Analysis,
     keep_trace: bool,
+    /// Reused buffer of the orientation core's output.
+    estimates: Vec<Estimate>,
 }
 
 impl Pipeline {
@@ -67,6 +69,7 @@ impl Pipeline {
             estimator: ParameterEstimator::new(config.parameters),
             analysis: Analysis::default(),
             keep_trace: false,
+            estimates: Vec::new(),
         }
     }
 
@@ -79,13 +82,16 @@ impl Pipeline {
     pub fn push(&mut self, s: ImuSample) {
         self.analysis.samples += 1;
         self.analysis.duration_s = s.t_s;
-        let estimates = self.orientation.push(s);
-        self.feed(estimates);
+        let mut estimates = std::mem::take(&mut self.estimates);
+        estimates.clear();
+        self.orientation.push_into(s, &mut estimates);
+        self.feed(&estimates);
+        self.estimates = estimates;
     }
 
-    fn feed(&mut self, estimates: Vec<Estimate>) {
+    fn feed(&mut self, estimates: &[Estimate]) {
         for e in estimates {
-            let (m, p) = motion(&e);
+            let (m, p) = motion(e);
             if self.keep_trace {
                 self.analysis.trace.push([m.t_s, m.vertical_acc_mps2]);
             }
@@ -120,7 +126,7 @@ impl Pipeline {
 
     pub fn finish(mut self) -> Analysis {
         let rest = self.orientation.finish();
-        self.feed(rest);
+        self.feed(&rest);
         let detections = self.detector.finish();
         self.detections(detections);
         let outputs = self.estimator.finish();

@@ -197,6 +197,13 @@ impl OrientationEstimator {
     /// Feeds one sample; returns the estimates that became available (none while the first
     /// `init_samples` are held, then those samples' estimates at once).
     pub fn push(&mut self, sample: ImuSample) -> Vec<Estimate> {
+        let mut out = Vec::new();
+        self.push_into(sample, &mut out);
+        out
+    }
+
+    /// [`push`](Self::push) appending to `out`: no allocation per sample on hot paths.
+    pub fn push_into(&mut self, sample: ImuSample, out: &mut Vec<Estimate>) {
         let finite = sample.t_s.is_finite()
             && sample
                 .acc
@@ -205,7 +212,7 @@ impl OrientationEstimator {
                 .all(|v| v.is_finite());
         if !finite {
             self.counters.skipped_non_finite += 1;
-            return Vec::new();
+            return;
         }
         let sample = ImuSample {
             mag: sample.mag.filter(|m| m.iter().all(|v| v.is_finite())),
@@ -213,15 +220,16 @@ impl OrientationEstimator {
         };
         self.counters.samples += 1;
         if self.running.is_some() {
-            return self.step(&sample).into_iter().collect();
+            out.extend(self.step(&sample));
+            return;
         }
         self.held.push(sample);
         if self.held.len() < self.config.init_samples.max(2) {
-            return Vec::new();
+            return;
         }
         self.start();
         let held = std::mem::take(&mut self.held);
-        held.iter().filter_map(|s| self.step(s)).collect()
+        out.extend(held.iter().filter_map(|s| self.step(s)));
     }
 
     /// Ends the input: estimates for samples still held (a record shorter than the init window).
