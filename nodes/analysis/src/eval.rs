@@ -469,18 +469,8 @@ pub fn evaluate(args: &EvalArgs) -> anyhow::Result<Vec<TrialScore>> {
     if trials.is_empty() {
         bail!("{}: no *.reference.json files", args.dir.display());
     }
-    let results = std::thread::scope(|scope| {
-        let handles: Vec<_> = trials
-            .iter()
-            .map(|t| scope.spawn(|| evaluate_trial(t, args)))
-            .collect();
-        handles
-            .into_iter()
-            .map(|h| {
-                h.join()
-                    .unwrap_or_else(|_| bail!("evaluation thread failed"))
-            })
-            .collect::<anyhow::Result<Vec<_>>>()
+    let results = gait_orientation_filter::offline::per_file_in_parallel(&trials, |t| {
+        evaluate_trial(t, args)
     })?;
     let results: Vec<TrialScore> = results.into_iter().flatten().collect();
     if let Some(path) = &args.json {

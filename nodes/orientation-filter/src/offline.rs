@@ -327,6 +327,23 @@ pub fn compare(estimates: &[Estimate], input: &Input) -> Option<Errors> {
     })
 }
 
+/// `f` over every file, one thread per file (evaluation trials are independent); the first error wins.
+pub fn per_file_in_parallel<R: Send>(
+    files: &[PathBuf],
+    f: impl Fn(&Path) -> anyhow::Result<R> + Sync,
+) -> anyhow::Result<Vec<R>> {
+    std::thread::scope(|scope| {
+        let handles: Vec<_> = files.iter().map(|file| scope.spawn(|| f(file))).collect();
+        handles
+            .into_iter()
+            .map(|h| {
+                h.join()
+                    .unwrap_or_else(|_| bail!("evaluation thread failed"))
+            })
+            .collect()
+    })
+}
+
 #[derive(clap::Args, Debug, Clone)]
 pub struct EvalArgs {
     /// Folder of IMU CSVs with ref_q_* and movement columns (e.g. ../shared/data/broad-subset)
@@ -366,19 +383,7 @@ pub fn evaluate(args: &EvalArgs) -> anyhow::Result<Vec<TrialResult>> {
     } else {
         args.algorithm.clone()
     };
-    let results = std::thread::scope(|scope| {
-        let handles: Vec<_> = files
-            .iter()
-            .map(|file| scope.spawn(|| evaluate_trial(file, &algorithms)))
-            .collect();
-        handles
-            .into_iter()
-            .map(|h| {
-                h.join()
-                    .unwrap_or_else(|_| bail!("evaluation thread failed"))
-            })
-            .collect::<anyhow::Result<Vec<_>>>()
-    })?;
+    let results = per_file_in_parallel(&files, |file| evaluate_trial(file, &algorithms))?;
     let results: Vec<TrialResult> = results.into_iter().flatten().collect();
     if let Some(path) = &args.json {
         write_atomically(path, &serde_json::to_vec_pretty(&results)?)?;

@@ -204,3 +204,31 @@ pub fn stop_launch(launcher: std::process::Child) -> Output {
     assert!(out.status.success(), "launch failed:\n{}", text(&out));
     out
 }
+
+/// Runs an evaluation command (`gait analyze-eval`, `gait orientation-eval`) over a folder of the
+/// project's reference data and returns its JSON; `None` (and a SKIPPED line) when the folder is
+/// absent, as on a user's fresh clone.
+pub fn evaluation_json(command: &str, data: &str) -> Option<serde_json::Value> {
+    let data = repo().join("../shared/data").join(data);
+    if !data.is_dir() {
+        eprintln!(
+            "SKIPPED: {} is absent (reference data of the project)",
+            data.display()
+        );
+        return None;
+    }
+    let dir = tempfile::tempdir().expect("temporary directory");
+    let json = dir.path().join("eval.json");
+    let out = gait(&[
+        command,
+        &data.to_string_lossy(),
+        "--json",
+        &json.to_string_lossy(),
+    ]);
+    assert!(out.status.success(), "{}", text(&out));
+    eprintln!("{}", text(&out));
+    Some(
+        serde_json::from_slice(&std::fs::read(&json).expect("evaluation JSON"))
+            .expect("valid JSON"),
+    )
+}

@@ -327,26 +327,9 @@ fn other_sampling_rates_give_the_same_walk() {
 
 #[test]
 fn mobgap_lab_evaluation() {
-    let data = repo().join("../shared/data/mobgap-lab");
-    if !data.is_dir() {
-        eprintln!(
-            "SKIPPED: {} is absent (reference data of the project)",
-            data.display()
-        );
+    let Some(results) = evaluation_json("analyze-eval", "mobgap-lab") else {
         return;
-    }
-    let dir = tempfile::tempdir().unwrap();
-    let json = dir.path().join("eval.json");
-    let out = gait(&[
-        "analyze-eval",
-        &data.to_string_lossy(),
-        "--json",
-        &json.to_string_lossy(),
-    ]);
-    assert!(out.status.success(), "{}", text(&out));
-    eprintln!("{}", text(&out));
-    let results: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
+    };
     let (mut tp, mut fp, mut fn_, mut lr_ok, mut lr_n, mut abs_err) =
         (0.0, 0.0, 0.0, 0.0, 0.0, Vec::new());
     for r in results

@@ -188,26 +188,9 @@ fn published_filters_agree_with_ahrs_and_vqf_run_now() {
 
 #[test]
 fn broad_evaluation_meets_the_targets() {
-    let data = repo().join("../shared/data/broad-subset");
-    if !data.is_dir() {
-        eprintln!(
-            "SKIPPED: {} is absent (reference data of the project)",
-            data.display()
-        );
+    let Some(results) = evaluation_json("orientation-eval", "broad-subset") else {
         return;
-    }
-    let dir = tempfile::tempdir().unwrap();
-    let json = dir.path().join("eval.json");
-    let out = gait(&[
-        "orientation-eval",
-        &data.to_string_lossy(),
-        "--json",
-        &json.to_string_lossy(),
-    ]);
-    assert!(out.status.success(), "{}", text(&out));
-    eprintln!("{}", text(&out));
-    let results: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
+    };
     let ours: Vec<&serde_json::Value> = results
         .as_array()
         .unwrap()
