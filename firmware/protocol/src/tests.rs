@@ -76,6 +76,44 @@ fn vectors() -> Vec<(&'static str, Frame)> {
     ]
 }
 
+/// One line of `vectors.txt`: the same frames as `vectors.json`, in a form the firmware's C
+/// host test reads with `sscanf` (`-` = field absent).
+fn frame_line(file: &str, frame: &Frame) -> std::string::String {
+    fn opt<T: core::fmt::Display>(v: Option<T>) -> std::string::String {
+        v.map_or("-".into(), |v| format!("{v}"))
+    }
+    match frame {
+        Frame::Sample(s) => {
+            let mag = s
+                .mag
+                .map_or("- - -".into(), |m| format!("{} {} {}", m[0], m[1], m[2]));
+            format!(
+                "sample {file} {} {} {} {} {} {} {} {} {mag} {}\n",
+                s.counter,
+                u8::from(s.overrun),
+                s.acc[0],
+                s.acc[1],
+                s.acc[2],
+                s.gyr[0],
+                s.gyr[1],
+                s.gyr[2],
+                opt(s.temperature)
+            )
+        }
+        Frame::DeviceInfo(d) => format!(
+            "device_info {file} {} {} {} {} {} {} {} {}\n",
+            d.protocol_version,
+            d.sensor,
+            d.acc_range_g,
+            d.gyr_range_dps,
+            d.mag_range_gauss,
+            d.odr_decihz,
+            d.mag_odr_decihz,
+            std::string::String::from_utf8_lossy(d.firmware())
+        ),
+    }
+}
+
 fn frame_json(frame: &Frame) -> serde_json::Value {
     match frame {
         Frame::Sample(s) => serde_json::json!({
@@ -115,6 +153,12 @@ fn stream_vector() -> (Vec<u8>, Vec<Frame>) {
 fn committed_vectors_match_the_encoder_and_decode_back() {
     let bless = std::env::var_os("GAIT_BLESS_VECTORS").is_some();
     let mut manifest = Vec::new();
+    let mut lines = std::string::String::from(
+        "# The single-frame vectors of vectors.json for the firmware's host test (firmware/test).\n\
+         # Written by `GAIT_BLESS_VECTORS=1 cargo test -p gait-sensor-protocol`; do not edit.\n\
+         # sample FILE COUNTER OVERRUN ACC_X ACC_Y ACC_Z GYR_X GYR_Y GYR_Z MAG_X MAG_Y MAG_Z TEMPERATURE\n\
+         # device_info FILE VERSION SENSOR ACC_G GYR_DPS MAG_GAUSS ODR_DECIHZ MAG_ODR_DECIHZ FIRMWARE...\n",
+    );
     let mut all = vectors();
     let (stream, expected) = stream_vector();
     for (name, frame) in all.drain(..) {
@@ -132,7 +176,17 @@ fn committed_vectors_match_the_encoder_and_decode_back() {
         assert_eq!(decoded, vec![frame], "{name}");
         assert_eq!(stats.dropped(), 0);
         manifest.push(serde_json::json!({ "file": name, "frames": [frame_json(&frame)] }));
+        lines.push_str(&frame_line(name, &frame));
     }
+    let path = vectors_dir().join("vectors.txt");
+    if bless {
+        std::fs::write(&path, &lines).unwrap();
+    }
+    assert_eq!(
+        std::fs::read_to_string(&path).unwrap(),
+        lines,
+        "vectors.txt is stale"
+    );
     let path = vectors_dir().join("stream_with_garbage.bin");
     if bless {
         std::fs::write(&path, &stream).unwrap();

@@ -1,0 +1,283 @@
+//! The sensor unit's firmware: its protocol encoder compiled natively against the shared test
+//! vectors, and the real firmware image (avr-gcc, ATmega328P) run in simavr with a simulated
+//! LSM9DS1 and its UART on a pseudo-terminal, read by the serial bridge for 60+ simulated
+//! seconds: every sample must arrive, with the simulated sensor's values, its counter, at 238 Hz.
+//!
+//! The simavr test needs Debian's gcc-avr, avr-libc and libsimavr-dev; without them it prints
+//! SKIPPED, unless GAIT_REQUIRE_FIRMWARE is set (CI sets it), then it fails.
+use std::collections::BTreeMap;
+use std::path::Path;
+use std::process::{Command, Stdio};
+use std::time::Duration;
+
+use gait_e2e::*;
+use gait_schemas::Stamped;
+use gait_schemas::v1::{ImuFlag, ImuRaw, NodeStatus};
+use prost::Message;
+
+const ODR_HZ: f64 = 238.0;
+
+fn make(build: &Path, targets: &[&str]) {
+    let out = Command::new("make")
+        .arg("-C")
+        .arg(repo().join("firmware"))
+        .arg(format!("BUILD={}", build.display()))
+        .args(targets)
+        .output()
+        .expect("running make");
+    assert!(
+        out.status.success(),
+        "make {targets:?} failed:\n{}",
+        text(&out)
+    );
+    eprintln!("{}", text(&out));
+}
+
+#[test]
+fn firmware_encoder_matches_the_shared_vectors() {
+    let build = tempfile::tempdir().unwrap();
+    make(build.path(), &["check"]);
+}
+
+fn toolchain_present() -> bool {
+    let avr_gcc = Command::new("avr-gcc")
+        .arg("--version")
+        .stdout(Stdio::null())
+        .status()
+        .is_ok_and(|s| s.success());
+    let simavr = Path::new("/usr/include/simavr/sim_avr.h").is_file();
+    if avr_gcc && simavr {
+        return true;
+    }
+    assert!(
+        std::env::var_os("GAIT_REQUIRE_FIRMWARE").is_none(),
+        "GAIT_REQUIRE_FIRMWARE is set but avr-gcc ({avr_gcc}) or libsimavr-dev ({simavr}) is missing"
+    );
+    eprintln!("SKIPPED the firmware image test: install gcc-avr avr-libc libsimavr-dev (CI does)");
+    false
+}
+
+/// Rows of a CSV of integers and floats written by the harness, keyed by its first column.
+fn read_truth(path: &Path) -> BTreeMap<u64, Vec<f64>> {
+    let text = std::fs::read_to_string(path).unwrap();
+    text.lines()
+        .skip(1)
+        .map(|l| {
+            let v: Vec<f64> = l.split(',').map(|x| x.parse().unwrap()).collect();
+            (v[0] as u64, v)
+        })
+        .collect()
+}
+
+#[test]
+fn firmware_image_in_simavr_streams_every_sample_to_the_serial_bridge() {
+    if !toolchain_present() {
+        return;
+    }
+    let build = tempfile::tempdir().unwrap();
+    make(build.path(), &["all", "sim"]);
+    // "gait-fw: flash F of 32768 bytes (..), RAM R of 2048 bytes (..) before the stack"
+    let size = std::fs::read_to_string(build.path().join("size.txt")).unwrap();
+    let numbers: Vec<u64> = size
+        .split(|c: char| !c.is_ascii_digit())
+        .filter_map(|w| w.parse().ok())
+        .collect();
+    let (flash, ram) = (numbers[0], numbers[4]);
+    assert!(flash > 1000 && flash < 32768 - 512, "{size}"); // 512 bytes: the Optiboot loader
+    assert!(ram > 0 && ram < 1024, "{size}"); // half of the RAM left to the stack
+
+    let dir = tempfile::tempdir().unwrap();
+    let tty = dir.path().join("tty");
+    let summary_path = dir.path().join("summary.json");
+    let recording = dir.path().join("firmware.mcap");
+    // 64 simulated seconds, paced to the wall clock; the bridge starts the stream ~1 s in.
+    let sim = Command::new(build.path().join("lsm9ds1-sim"))
+        .arg(build.path().join("gait-fw.elf"))
+        .arg("--pty")
+        .arg(&tty)
+        .args(["--duration", "64", "--truth-dir"])
+        .arg(dir.path())
+        .arg("--summary")
+        .arg(&summary_path)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    for _ in 0..100 {
+        if tty.exists() {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let launch = write_launch(
+        dir.path(),
+        free_port(),
+        &format!(
+            "  - id: recorder\n    bin: gait-recorder\n    params: {{ output: '{}' }}\n  - id: serial-bridge\n    bin: gait-serial-bridge\n    params: {{ port: '{}', max-retry-s: 0.2 }}\n",
+            recording.display(),
+            tty.display()
+        ),
+    );
+    let launcher = start_launch(&launch);
+    let sim_out = sim.wait_with_output().unwrap();
+    assert!(
+        sim_out.status.success(),
+        "lsm9ds1-sim: {}",
+        String::from_utf8_lossy(&sim_out.stderr)
+    );
+    std::thread::sleep(Duration::from_secs(1));
+    stop_launch(launcher);
+
+    // What the firmware configured and how it behaved, as the simulated sensor saw it.
+    let s: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(&summary_path).unwrap()).unwrap();
+    eprintln!("{s:#}");
+    let reg = |k: &str| s[k].as_u64().unwrap();
+    assert_eq!(s["crashed"], false);
+    assert_eq!(
+        reg("ctrl_reg1_g"),
+        0x89,
+        "238 Hz, ±500 dps, 29 Hz bandwidth"
+    );
+    assert_eq!(reg("ctrl_reg2_g"), 0x02, "output after LPF2");
+    assert_eq!(reg("ctrl_reg6_xl"), 0x98, "238 Hz, ±8 g");
+    assert_eq!(
+        reg("ctrl_reg7_xl"),
+        0xC0,
+        "digital low-pass at ODR/9 = 26.4 Hz"
+    );
+    assert_eq!(
+        reg("ctrl_reg8") & 0x64,
+        0x64,
+        "BDU, active-low interrupts, auto-increment"
+    );
+    assert_eq!((reg("int1_ctrl"), reg("int2_ctrl")), (0x01, 0x02));
+    assert_eq!(s["ag_odr_hz"].as_f64(), Some(ODR_HZ));
+    assert_eq!(s["mag_odr_hz"].as_f64(), Some(80.0));
+    for zero in [
+        "ag_samples_overwritten_unread",
+        "mag_samples_overwritten_unread",
+        "writes_to_read_only_registers",
+        "reads_of_reserved_registers",
+        "nacked_addresses",
+        "pty_bytes_dropped",
+        "other_frames",
+    ] {
+        assert_eq!(reg(zero), 0, "{zero}");
+    }
+    let period_us = 1e6 / ODR_HZ;
+    let mean_latency = s["drdy_to_frame_end_mean_us"].as_f64().unwrap();
+    assert!(
+        mean_latency < period_us,
+        "a frame takes {mean_latency:.0} us on average from data-ready to its last byte"
+    );
+
+    let ag = read_truth(&dir.path().join("ag.csv"));
+    let mag = read_truth(&dir.path().join("mag.csv"));
+    let rec = gait_recorder::Recording::open(&recording).unwrap();
+    let mut imu = Vec::new();
+    let mut status = NodeStatus::default();
+    for m in rec.messages().unwrap() {
+        let m = m.unwrap();
+        match m.topic.as_str() {
+            "gait/lb01/imu/raw" => imu.push(ImuRaw::decode(m.data.as_slice()).unwrap()),
+            "gait/lb01/status/serial-bridge" => {
+                status = NodeStatus::decode(m.data.as_slice()).unwrap()
+            }
+            _ => {}
+        }
+    }
+    assert!(!imu.is_empty(), "the serial bridge published nothing");
+
+    // Counter: consecutive, nothing lost, nothing twice, 60+ simulated seconds.
+    let first = imu[0].device_counter_unwrapped;
+    for (k, m) in imu.iter().enumerate() {
+        assert_eq!(
+            m.device_counter_unwrapped,
+            first + k as u64,
+            "sample {k}: counter {} (a gap or a repeat)",
+            m.device_counter_unwrapped
+        );
+        assert_eq!(m.flags & ImuFlag::GapBefore as u32, 0, "gap flagged at {k}");
+    }
+    let seconds = imu.len() as f64 / ODR_HZ;
+    assert!(seconds >= 60.0, "only {seconds:.1} s of samples streamed");
+    assert_eq!(
+        imu.len() as u64,
+        reg("sample_frames"),
+        "frames the UART sent vs published"
+    );
+    assert_eq!(status.counters.get("lost_samples").copied(), Some(0.0));
+    assert_eq!(
+        status.counters.get("crc_errors").copied().unwrap_or(0.0),
+        0.0
+    );
+
+    // Values: each sample holds what the simulated sensor's registers held at that index.
+    let mut temperatures = 0;
+    let mut mag_seen = Vec::new();
+    for m in &imu {
+        let t = ag
+            .get(&m.device_counter_unwrapped)
+            .unwrap_or_else(|| panic!("no sensor sample {}", m.device_counter_unwrapped));
+        let got = [m.acc_x, m.acc_y, m.acc_z, m.gyr_x, m.gyr_y, m.gyr_z];
+        let want: Vec<i32> = t[2..8].iter().map(|&v| v as i32).collect();
+        assert_eq!(
+            got.as_slice(),
+            want.as_slice(),
+            "sample {}",
+            m.device_counter_unwrapped
+        );
+        if m.has_temperature {
+            temperatures += 1;
+            assert_eq!(
+                m.temperature, t[8] as i32,
+                "temperature of {}",
+                m.device_counter_unwrapped
+            );
+        }
+        if m.has_mag {
+            mag_seen.push([m.mag_x, m.mag_y, m.mag_z]);
+        }
+        assert_eq!(m.odr_hz, ODR_HZ as f32);
+        assert_eq!((m.acc_range_g, m.gyr_range_dps), (8.0, 500.0));
+    }
+    assert!(
+        (seconds - temperatures as f64).abs() <= 1.0,
+        "temperature once per second"
+    );
+    // Magnetometer: every 80 Hz sample once, in order, none skipped.
+    let start = mag
+        .iter()
+        .find(|(_, v)| v[2..5].iter().map(|&x| x as i32).eq(mag_seen[0]))
+        .map(|(k, _)| *k)
+        .expect("the first magnetometer sample is one the sensor made");
+    for (k, got) in mag_seen.iter().enumerate() {
+        let want: Vec<i32> = mag[&(start + k as u64)][2..5]
+            .iter()
+            .map(|&v| v as i32)
+            .collect();
+        assert_eq!(
+            got.as_slice(),
+            want.as_slice(),
+            "magnetometer sample {}",
+            start + k as u64
+        );
+    }
+    let mag_rate = mag_seen.len() as f64 / seconds;
+    assert!(
+        (mag_rate - 80.0).abs() < 1.0,
+        "magnetometer at {mag_rate:.1} Hz"
+    );
+
+    // Rate: the bridge's sample times (device counter fitted to host time) step at 1/238 s.
+    let span_s =
+        (imu.last().unwrap().stamp_ns().unwrap() - imu[0].stamp_ns().unwrap()) as f64 / 1e9;
+    let rate = (imu.len() - 1) as f64 / span_s;
+    eprintln!(
+        "{} samples ({seconds:.1} s) in order with the sensor's values; {} magnetometer samples; {temperatures} temperatures; rate {rate:.2} Hz; mean data-ready to end of frame {mean_latency:.0} us",
+        imu.len(),
+        mag_seen.len()
+    );
+    assert!((rate - ODR_HZ).abs() < 0.5, "sample rate {rate:.3} Hz");
+}
