@@ -281,3 +281,133 @@ fn firmware_image_in_simavr_streams_every_sample_to_the_serial_bridge() {
     );
     assert!((rate - ODR_HZ).abs() < 0.5, "sample rate {rate:.3} Hz");
 }
+
+/// Without a magnetometer on the bus the firmware says so (range 0) and streams acc + gyro
+/// only; `i`, `s`, `x` and an unknown byte behave as PROTOCOL.md says. Read straight from the
+/// pseudo-terminal with the host's decoder.
+#[test]
+fn firmware_without_magnetometer_and_its_commands() {
+    use gait_sensor_protocol::{Frame, FrameDecoder};
+    use std::io::{Read, Write};
+    if !toolchain_present() {
+        return;
+    }
+    let build = tempfile::tempdir().unwrap();
+    make(build.path(), &["sim"]);
+    let dir = tempfile::tempdir().unwrap();
+    let tty = dir.path().join("tty");
+    let mut sim = Command::new(build.path().join("lsm9ds1-sim"))
+        .arg(build.path().join("gait-fw.elf"))
+        .arg("--pty")
+        .arg(&tty)
+        .args(["--duration", "8", "--no-mag", "--summary"])
+        .arg(dir.path().join("summary.json"))
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    for _ in 0..100 {
+        if tty.exists() {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let mut port = std::fs::OpenOptions::new()
+        .read(true)
+        .write(true)
+        .open(&tty)
+        .unwrap();
+    let mut reader = port.try_clone().unwrap();
+    let frames = std::thread::spawn(move || {
+        let mut decoder = FrameDecoder::new();
+        let mut frames = Vec::new();
+        let mut buf = [0u8; 4096];
+        // Until the simulator ends (the pty reports EIO or end of file).
+        while let Ok(n) = reader.read(&mut buf) {
+            if n == 0 {
+                break;
+            }
+            for &b in &buf[..n] {
+                if let Some(Ok(f)) = decoder.push(b) {
+                    frames.push((std::time::Instant::now(), f));
+                }
+            }
+        }
+        (frames, decoder.stats)
+    });
+    std::thread::sleep(Duration::from_millis(300));
+    port.write_all(b"?").unwrap(); // ignored
+    std::thread::sleep(Duration::from_millis(300));
+    port.write_all(b"s").unwrap();
+    std::thread::sleep(Duration::from_secs(2));
+    port.write_all(b"x").unwrap();
+    std::thread::sleep(Duration::from_millis(500));
+    let stopped = std::time::Instant::now();
+    port.write_all(b"i").unwrap();
+    std::thread::sleep(Duration::from_millis(500));
+    port.write_all(b"s").unwrap();
+    std::thread::sleep(Duration::from_secs(1));
+    assert!(sim.wait().unwrap().success());
+    drop(port);
+    let (frames, stats) = frames.join().unwrap();
+    assert_eq!(stats.dropped(), 0, "{stats:?}");
+
+    let infos: Vec<_> = frames
+        .iter()
+        .filter_map(|(_, f)| match f {
+            Frame::DeviceInfo(d) => Some(*d),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(infos.len(), 3, "one per `s` and one for `i`");
+    for d in &infos {
+        assert_eq!((d.sensor, d.mag_range_gauss, d.mag_odr_decihz), (1, 0, 0));
+        assert_eq!(
+            (d.acc_range_g, d.gyr_range_dps, d.odr_decihz),
+            (8, 500, 2380)
+        );
+        assert_eq!(d.firmware(), b"gait-fw 1.0.0");
+    }
+    let samples: Vec<_> = frames
+        .iter()
+        .filter_map(|(t, f)| match f {
+            Frame::Sample(s) => Some((*t, *s)),
+            _ => None,
+        })
+        .collect();
+    assert!(samples.iter().all(|(_, s)| s.mag.is_none() && !s.overrun));
+    // Two streams (2 s, then ~1 s), nothing between `x` and the second `s`; the counter is
+    // the device's clock, so it jumps by the samples made while not streaming.
+    let split = samples
+        .windows(2)
+        .position(|w| w[1].1.counter != w[0].1.counter.wrapping_add(1))
+        .expect("a second stream after `x`");
+    let (a, b) = samples.split_at(split + 1);
+    assert!(
+        (a.len() as f64 - 2.0 * ODR_HZ).abs() < 15.0,
+        "{} samples in 2 s",
+        a.len()
+    );
+    assert!(
+        b.len() as f64 > 0.8 * ODR_HZ,
+        "{} samples after the second `s`",
+        b.len()
+    );
+    assert!(
+        b.windows(2)
+            .all(|w| w[1].1.counter == w[0].1.counter.wrapping_add(1))
+    );
+    let paused = b[0].1.counter.wrapping_sub(a.last().unwrap().1.counter) as f64 / ODR_HZ;
+    assert!(
+        (paused - 1.0).abs() < 0.1,
+        "counter advanced {paused:.2} s while stopped"
+    );
+    assert!(a.iter().all(|(t, _)| *t < stopped));
+    let summary: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.path().join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["mag_odr_hz"].as_f64(), Some(0.0));
+    assert!(
+        summary["nacked_addresses"].as_u64().unwrap() > 0,
+        "the firmware looked for it"
+    );
+}
