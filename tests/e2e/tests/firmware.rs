@@ -384,7 +384,7 @@ fn firmware_without_magnetometer_and_its_commands() {
         .expect("a second stream after `x`");
     let (a, b) = samples.split_at(split + 1);
     assert!(
-        (a.len() as f64 - 2.0 * ODR_HZ).abs() < 15.0,
+        (a.len() as f64 - 2.0 * ODR_HZ).abs() < 48.0, // wall-clock sleeps: ~0.2 s
         "{} samples in 2 s",
         a.len()
     );
@@ -399,7 +399,7 @@ fn firmware_without_magnetometer_and_its_commands() {
     );
     let paused = b[0].1.counter.wrapping_sub(a.last().unwrap().1.counter) as f64 / ODR_HZ;
     assert!(
-        (paused - 1.0).abs() < 0.1,
+        (paused - 1.0).abs() < 0.2,
         "counter advanced {paused:.2} s while stopped"
     );
     assert!(a.iter().all(|(t, _)| *t < stopped));
