@@ -17,7 +17,9 @@
  * wrote, the counts and the latencies measured in simulated cycles.
  *
  * usage: lsm9ds1-sim FIRMWARE.elf --pty LINK --duration S [--truth-dir DIR] [--summary FILE]
- *                    [--no-mag] [--fast]
+ *                    [--no-mag] [--ag-absent FROM:TO] [--fast]
+ * --ag-absent: the accelerometer/gyroscope part leaves the bus between those simulated seconds
+ * and returns at its power-on defaults (the firmware must notice and set it up again).
  * LSM9DS1_SIM_TRACE=1 prints every TWI message and status (debugging the bus). */
 #define _GNU_SOURCE
 #include <errno.h>
@@ -50,7 +52,7 @@ struct device {
     uint8_t first_byte; /* the next written byte is the sub-address */
     uint8_t reading;
     uint8_t in_read;    /* a read touched the output registers: defer updates (BDU) */
-    uint8_t present;
+    uint8_t present;    /* answers on the bus */
 };
 
 static struct {
@@ -60,13 +62,13 @@ static struct {
     /* accelerometer/gyroscope sampling */
     uint8_t ag_running;
     double ag_odr;
-    uint64_t ag_t0, ag_n;
+    uint64_t ag_t0, ag_n, ag_stop_cycle;
     uint8_t ag_pending;
     uint64_t last_drdy_cycle;
     /* magnetometer sampling */
     uint8_t m_running;
     double m_odr;
-    uint64_t m_t0, m_n;
+    uint64_t m_t0, m_n, m_stop_cycle;
     uint8_t m_pending;
     /* pty */
     int master, slave;
@@ -87,6 +89,10 @@ static struct {
     uint64_t frame_first_cycle, prev_frame_end, service_max, service_sum, service_n;
     uint64_t txn_start, read_txn_max, read_txn_bytes, txn_total, txn_n;
     uint64_t cmd_bytes;
+    /* a drop-out of the accelerometer/gyroscope part (a loose connector, a brown-out) */
+    double absent_from, absent_to;
+    uint64_t dropouts;
+    uint8_t mag_fitted;
     /* pacing */
     int fast;
     struct timespec wall0;
@@ -124,6 +130,11 @@ static void put16(uint8_t *r, int16_t v)
 /* ---- data-ready lines ---- */
 static void update_pins(void)
 {
+    if (!S.ag.present) { /* nothing drives the lines: the MCU's pull-ups hold them high */
+        avr_raise_irq(avr_io_getirq(S.avr, AVR_IOCTL_IOPORT_GETIRQ('B'), 1), 1);
+        avr_raise_irq(avr_io_getirq(S.avr, AVR_IOCTL_IOPORT_GETIRQ('B'), 0), 1);
+        return;
+    }
     uint8_t active_low = (S.ag.regs[0x22] & 0x20) != 0;
     uint8_t xl = (S.ag.regs[0x0C] & 0x01) && (S.ag.regs[0x17] & 0x01);
     uint8_t g = (S.ag.regs[0x0D] & 0x02) && (S.ag.regs[0x17] & 0x02);
@@ -230,6 +241,8 @@ static void ag_reset(void)
     S.ag.regs[0x1E] = 0x38;
     S.ag.regs[0x1F] = 0x38;
     S.ag.regs[0x22] = 0x04;
+    if (S.ag_running)
+        S.ag_stop_cycle = S.avr->cycle;
     S.ag_running = 0;
     avr_cycle_timer_cancel(S.avr, ag_tick, NULL);
     update_pins();
@@ -241,6 +254,8 @@ static void m_reset(void)
     S.m.regs[0x0F] = 0x3D;
     S.m.regs[0x20] = 0x10;
     S.m.regs[0x22] = 0x03;
+    if (S.m_running)
+        S.m_stop_cycle = S.avr->cycle;
     S.m_running = 0;
     avr_cycle_timer_cancel(S.avr, m_tick, NULL);
 }
@@ -252,6 +267,10 @@ static void reschedule_ag(void)
     if (odr == S.ag_odr && S.ag_running == (odr > 0))
         return;
     avr_cycle_timer_cancel(S.avr, ag_tick, NULL);
+    if (S.ag_running)
+        S.ag_stop_cycle = S.avr->cycle;
+    if (odr > 0 && S.ag_n > 0 && !S.ag_running) /* the index is device time: it went on */
+        S.ag_n += (uint64_t)llround((double)(S.avr->cycle - S.ag_stop_cycle) * odr / CPU_HZ);
     S.ag_odr = odr;
     S.ag_running = odr > 0;
     if (S.ag_running) {
@@ -269,6 +288,10 @@ static void reschedule_m(void)
     if (odr == S.m_odr && S.m_running == (odr > 0))
         return;
     avr_cycle_timer_cancel(S.avr, m_tick, NULL);
+    if (S.m_running)
+        S.m_stop_cycle = S.avr->cycle;
+    if (odr > 0 && S.m_n > 0 && !S.m_running)
+        S.m_n += (uint64_t)llround((double)(S.avr->cycle - S.m_stop_cycle) * odr / CPU_HZ);
     S.m_odr = odr;
     S.m_running = odr > 0;
     if (S.m_running) {
@@ -277,6 +300,46 @@ static void reschedule_m(void)
         avr_cycle_timer_register(S.avr, at_cycle(S.m_t0, S.m_n, odr) - S.avr->cycle, m_tick,
                                  NULL);
     }
+}
+
+/* The A/G part leaves the bus (power lost: registers and sample clock gone) and comes back
+ * at its power-on defaults. Its sample index goes on with time, as the samples it would have
+ * made, so the host's counter can be checked against it. */
+static avr_cycle_count_t ag_leaves(avr_t *avr, avr_cycle_count_t when, void *param)
+{
+    (void)avr;
+    (void)when;
+    (void)param;
+    S.ag.present = 0;
+    if (S.ag_running)
+        S.ag_stop_cycle = S.avr->cycle;
+    S.ag_running = 0;
+    S.ag_pending = 0;
+    avr_cycle_timer_cancel(S.avr, ag_tick, NULL);
+    S.dropouts++;
+    S.mag_fitted = S.m.present; /* one package, one connector: the magnetometer goes too */
+    S.m.present = 0;
+    if (S.m_running)
+        S.m_stop_cycle = S.avr->cycle;
+    S.m_running = 0;
+    S.m_pending = 0;
+    avr_cycle_timer_cancel(S.avr, m_tick, NULL);
+    update_pins();
+    return 0;
+}
+
+static avr_cycle_count_t ag_returns(avr_t *avr, avr_cycle_count_t when, void *param)
+{
+    (void)avr;
+    (void)when;
+    (void)param;
+    S.ag.present = 1;
+    ag_reset();
+    S.ag_odr = 0;
+    S.m.present = S.mag_fitted;
+    m_reset();
+    S.m_odr = 0;
+    return 0;
 }
 
 /* ---- register access ---- */
@@ -428,7 +491,9 @@ static void twi_hook(struct avr_irq_t *irq, uint32_t value, void *param)
         end_transaction();
     if (v.u.twi.msg & TWI_COND_START) {
         uint8_t a7 = v.u.twi.addr >> 1;
-        struct device *d = a7 == AG_ADDR ? &S.ag : (a7 == M_ADDR && S.m.present ? &S.m : NULL);
+        struct device *d = a7 == AG_ADDR && S.ag.present ? &S.ag
+                           : a7 == M_ADDR && S.m.present ? &S.m
+                                                         : NULL;
         if (!S.selected)
             S.txn_start = S.avr->cycle;
         S.selected = d;
@@ -597,7 +662,7 @@ static int open_pty(const char *link)
 static void usage(void)
 {
     fprintf(stderr, "usage: lsm9ds1-sim FIRMWARE.elf --pty LINK --duration SECONDS "
-                    "[--truth-dir DIR] [--summary FILE] [--no-mag] [--fast]\n");
+                    "[--truth-dir DIR] [--summary FILE] [--no-mag] [--ag-absent FROM:TO] [--fast]\n");
     exit(2);
 }
 
@@ -615,7 +680,11 @@ int main(int argc, char **argv)
             truth = argv[++i];
         else if (!strcmp(argv[i], "--summary") && i + 1 < argc)
             summary = argv[++i];
-        else if (!strcmp(argv[i], "--no-mag"))
+        else if (!strcmp(argv[i], "--ag-absent") && i + 1 < argc) {
+            if (sscanf(argv[++i], "%lf:%lf", &S.absent_from, &S.absent_to) != 2 ||
+                !(S.absent_to > S.absent_from && S.absent_from > 0))
+                usage();
+        } else if (!strcmp(argv[i], "--no-mag"))
             mag = 0;
         else if (!strcmp(argv[i], "--fast"))
             S.fast = 1;
@@ -684,6 +753,12 @@ int main(int argc, char **argv)
     signal(SIGTERM, on_signal);
     clock_gettime(CLOCK_MONOTONIC, &S.wall0);
     avr_cycle_timer_register(S.avr, CPU_HZ / 1000, housekeeping, NULL);
+    if (S.absent_to > 0) {
+        avr_cycle_timer_register(S.avr, (avr_cycle_count_t)(S.absent_from * CPU_HZ), ag_leaves,
+                                 NULL);
+        avr_cycle_timer_register(S.avr, (avr_cycle_count_t)(S.absent_to * CPU_HZ), ag_returns,
+                                 NULL);
+    }
     fprintf(stderr, "lsm9ds1-sim: %s on %s (%s), %.0f simulated s\n", elf, link,
             ptsname(S.master), duration);
 
@@ -722,7 +797,7 @@ int main(int argc, char **argv)
             "  \"frames_ending_after_the_next_sample\": %llu,\n"
             "  \"drdy_to_first_byte_max_us\": %.1f, \"drdy_to_first_byte_mean_us\": %.1f,\n"
             "  \"longest_read_transaction_us\": %.1f,\n"
-            "  \"bus_transactions\": %llu, \"bus_busy_us\": %.0f\n}\n",
+            "  \"bus_transactions\": %llu, \"bus_busy_us\": %.0f, \"ag_dropouts\": %llu\n}\n",
             CPU_HZ, sim_s, wall_since(&S.wall0), state == cpu_Crashed ? "true" : "false", r[0x10],
             r[0x11], r[0x20], r[0x21], r[0x22], r[0x0C], r[0x0D], S.m.regs[0x20], S.m.regs[0x21],
             S.m.regs[0x22], S.ag_running ? S.ag_odr : 0, S.m_running ? S.m_odr : 0,
@@ -737,7 +812,7 @@ int main(int argc, char **argv)
             (unsigned long long)S.late_frames, S.service_max * 1e6 / CPU_HZ,
             S.service_n ? (double)S.service_sum / (double)S.service_n * 1e6 / CPU_HZ : 0,
             S.read_txn_max * 1e6 / CPU_HZ, (unsigned long long)S.txn_n,
-            (double)S.txn_total * 1e6 / CPU_HZ);
+            (double)S.txn_total * 1e6 / CPU_HZ, (unsigned long long)S.dropouts);
     if (o != stdout)
         fclose(o);
     return state == cpu_Crashed ? 3 : 0;

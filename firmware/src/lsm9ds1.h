@@ -20,6 +20,8 @@
 #define CTRL_REG3_G 0x12
 #define OUT_TEMP_L 0x15
 #define STATUS_REG 0x17
+#define STATUS_XLDA 0x01
+#define STATUS_GDA 0x02
 #define OUT_X_L_G 0x18
 #define CTRL_REG4 0x1E
 #define CTRL_REG5_XL 0x1F

@@ -25,6 +25,9 @@
 /* No data-ready for 100 ms: the sensor is gone or lost its configuration; set it up again. */
 #define DRDY_TIMEOUT_TICKS (TICKS_PER_S / 10)
 #define TEMPERATURE_EVERY 238 /* once per second */
+#define RETRY_TICKS (TICKS_PER_S / 10)
+#define NOT_READY_LIMIT 8 /* data-ready lines low without data: the sensor was reset */
+#define BUS_ERROR_LIMIT 3
 
 static uint8_t sensor_ok;
 static uint8_t mag_ok;
@@ -113,15 +116,21 @@ static int16_t le16(const uint8_t *p)
     return (int16_t)((uint16_t)p[0] | ((uint16_t)p[1] << 8));
 }
 
-/* Reads one sample; returns 0 when the bus failed (the sample is lost). */
-static uint8_t read_sample(struct sample *s, uint8_t want_temperature)
+enum read_result { READ_OK, READ_BUS_ERROR, READ_NOT_READY };
+
+/* Reads one sample. READ_NOT_READY: the lines said data-ready but STATUS_REG did not (a sensor
+ * that lost its configuration drives its interrupt lines low, active-high by default). */
+static enum read_result read_sample(struct sample *s, uint8_t want_temperature)
 {
     /* OUT_TEMP_L .. OUT_Z_H_G (0x15..0x1D) in one burst: temperature, status, gyroscope. */
     uint8_t g[9];
     uint8_t a[6];
-    if (twi_read_regs(LSM9DS1_AG_ADDR, OUT_TEMP_L, g, sizeof g) ||
-        twi_read_regs(LSM9DS1_AG_ADDR, OUT_X_L_XL, a, sizeof a))
-        return 0;
+    if (twi_read_regs(LSM9DS1_AG_ADDR, OUT_TEMP_L, g, sizeof g))
+        return READ_BUS_ERROR;
+    if ((g[2] & (STATUS_XLDA | STATUS_GDA)) != (STATUS_XLDA | STATUS_GDA))
+        return READ_NOT_READY;
+    if (twi_read_regs(LSM9DS1_AG_ADDR, OUT_X_L_XL, a, sizeof a))
+        return READ_BUS_ERROR;
     for (uint8_t i = 0; i < 3; i++) {
         s->acc[i] = le16(a + 2 * i);
         s->gyr[i] = le16(g + 3 + 2 * i);
@@ -142,7 +151,14 @@ static uint8_t read_sample(struct sample *s, uint8_t want_temperature)
             s->flags |= SAMPLE_HAS_MAG;
         }
     }
-    return 1;
+    return READ_OK;
+}
+
+/* Sample periods in `ticks` of timer 1, rounded; exact for gaps of any length. */
+static uint32_t periods_in(uint32_t ticks)
+{
+    const uint32_t odr = CFG_ODR_DECIHZ / 10;
+    return ticks / TICKS_PER_S * odr + ((ticks % TICKS_PER_S) * odr + TICKS_PER_S / 2) / TICKS_PER_S;
 }
 
 int main(void)
@@ -159,9 +175,11 @@ int main(void)
     uint16_t counter = 0;
     uint8_t overrun = 0;
     uint8_t have_last = 0;
-    uint16_t last_sample = 0;
     uint16_t last_poll = TCNT1;
-    uint32_t idle = 0;
+    uint32_t since_sample = 0; /* timer ticks since the last sample read */
+    uint32_t idle = 0;         /* ticks without data-ready */
+    uint32_t since_setup = RETRY_TICKS;
+    uint8_t not_ready = 0, bus_errors = 0;
     uint8_t temperature_in = 0;
     struct sample s;
 
@@ -171,49 +189,66 @@ int main(void)
             handle_command((uint8_t)c);
 
         uint16_t now = TCNT1;
-        idle += (uint16_t)(now - last_poll);
+        uint16_t dt = (uint16_t)(now - last_poll);
         last_poll = now;
-        if (!sensor_ok || idle > DRDY_TIMEOUT_TICKS) {
-            sensor_ok = configure_ag();
-            mag_ok = sensor_ok && configure_mag();
-            have_last = 0;
-            idle = 0;
-            last_poll = TCNT1;
+        since_sample += dt;
+        idle += dt;
+        since_setup += dt;
+        /* A sensor that stopped (no data-ready for 100 ms), lost its configuration (lines low
+         * without data) or left the bus is set up again, every 100 ms until it answers. */
+        if (sensor_ok && (idle > DRDY_TIMEOUT_TICKS || not_ready > NOT_READY_LIMIT ||
+                          bus_errors > BUS_ERROR_LIMIT))
+            sensor_ok = 0;
+        if (!sensor_ok) {
+            if (since_setup >= RETRY_TICKS) {
+                sensor_ok = configure_ag();
+                mag_ok = sensor_ok && configure_mag();
+                /* last_poll stays: the next loop adds the set-up time to since_sample */
+                since_setup = idle = 0;
+                not_ready = bus_errors = 0;
+            }
             continue;
         }
         if (PINB & (DRDY_XL | DRDY_G))
             continue; /* both lines low = both sensors have a new sample */
-        idle = 0;
 
-        /* Samples the sensor made since the last read, from timer 1 (8 us resolution);
-         * more than one means some were overwritten before we read them. */
+        uint8_t want_temperature = temperature_in == 0;
+        enum read_result r = read_sample(&s, want_temperature);
+        if (r == READ_NOT_READY) {
+            not_ready++;
+            continue;
+        }
+        if (r == READ_BUS_ERROR) {
+            bus_errors++;
+            overrun = 1; /* the sample is lost; the next one's time says how many */
+            continue;
+        }
+        not_ready = bus_errors = 0;
+        idle = 0;
+        temperature_in = want_temperature ? TEMPERATURE_EVERY - 1 : temperature_in - 1;
+
+        /* The counter is the device's clock: samples the sensor made since the last read, from
+         * timer 1 (8 us resolution). More than one means some were overwritten or lost (a bus
+         * error, the sensor gone for a while). */
         if (have_last) {
-            uint16_t dt = (uint16_t)(now - last_sample);
-            uint16_t periods =
-                (uint16_t)(((uint32_t)dt * (CFG_ODR_DECIHZ / 10) + TICKS_PER_S / 2) / TICKS_PER_S);
+            uint32_t periods = periods_in(since_sample);
             if (periods > 1) {
                 counter += (uint16_t)(periods - 1);
                 overrun = 1;
             }
         }
         have_last = 1;
-        last_sample = now;
+        since_sample = 0;
 
-        uint8_t want_temperature = temperature_in == 0;
-        temperature_in = want_temperature ? TEMPERATURE_EVERY - 1 : temperature_in - 1;
-        if (read_sample(&s, want_temperature)) {
-            s.counter = counter;
-            if (overrun)
-                s.flags |= SAMPLE_OVERRUN;
-            if (streaming) {
-                uint8_t frame[FRAME_MAX];
-                uint8_t n = frame_sample(&s, frame);
-                overrun = !uart_write_all(frame, n);
-            } else {
-                overrun = 0;
-            }
+        s.counter = counter;
+        if (overrun)
+            s.flags |= SAMPLE_OVERRUN;
+        if (streaming) {
+            uint8_t frame[FRAME_MAX];
+            uint8_t n = frame_sample(&s, frame);
+            overrun = !uart_write_all(frame, n);
         } else {
-            overrun = 1;
+            overrun = 0;
         }
         counter++;
     }

@@ -69,6 +69,83 @@ fn read_truth(path: &Path) -> BTreeMap<u64, Vec<f64>> {
         .collect()
 }
 
+struct BridgedRun {
+    summary: serde_json::Value,
+    ag: BTreeMap<u64, Vec<f64>>,
+    mag: BTreeMap<u64, Vec<f64>>,
+    imu: Vec<ImuRaw>,
+    status: NodeStatus,
+}
+
+/// The firmware image in `lsm9ds1-sim` (paced to the wall clock) with the serial bridge and the
+/// recorder on its pseudo-terminal; the bridge starts the stream about 1 s in.
+fn run_with_bridge(build: &Path, dir: &Path, sim_args: &[&str]) -> BridgedRun {
+    let tty = dir.join("tty");
+    let summary_path = dir.join("summary.json");
+    let recording = dir.join("firmware.mcap");
+    let sim = Command::new(build.join("lsm9ds1-sim"))
+        .arg(build.join("gait-fw.elf"))
+        .arg("--pty")
+        .arg(&tty)
+        .args(sim_args)
+        .arg("--truth-dir")
+        .arg(dir)
+        .arg("--summary")
+        .arg(&summary_path)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    for _ in 0..100 {
+        if tty.exists() {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let launch = write_launch(
+        dir,
+        free_port(),
+        &format!(
+            "  - id: recorder\n    bin: gait-recorder\n    params: {{ output: '{}' }}\n  - id: serial-bridge\n    bin: gait-serial-bridge\n    params: {{ port: '{}', max-retry-s: 0.2 }}\n",
+            recording.display(),
+            tty.display()
+        ),
+    );
+    let launcher = start_launch(&launch);
+    let sim_out = sim.wait_with_output().unwrap();
+    assert!(
+        sim_out.status.success(),
+        "lsm9ds1-sim: {}",
+        String::from_utf8_lossy(&sim_out.stderr)
+    );
+    std::thread::sleep(Duration::from_secs(1));
+    stop_launch(launcher);
+
+    let summary: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(&summary_path).unwrap()).unwrap();
+    eprintln!("{summary:#}");
+    let rec = gait_recorder::Recording::open(&recording).unwrap();
+    let mut imu = Vec::new();
+    let mut status = NodeStatus::default();
+    for m in rec.messages().unwrap() {
+        let m = m.unwrap();
+        match m.topic.as_str() {
+            "gait/lb01/imu/raw" => imu.push(ImuRaw::decode(m.data.as_slice()).unwrap()),
+            "gait/lb01/status/serial-bridge" => {
+                status = NodeStatus::decode(m.data.as_slice()).unwrap()
+            }
+            _ => {}
+        }
+    }
+    BridgedRun {
+        summary,
+        ag: read_truth(&dir.join("ag.csv")),
+        mag: read_truth(&dir.join("mag.csv")),
+        imu,
+        status,
+    }
+}
+
 #[test]
 fn firmware_image_in_simavr_streams_every_sample_to_the_serial_bridge() {
     if !toolchain_present() {
@@ -87,51 +164,10 @@ fn firmware_image_in_simavr_streams_every_sample_to_the_serial_bridge() {
     assert!(ram > 0 && ram < 1024, "{size}"); // half of the RAM left to the stack
 
     let dir = tempfile::tempdir().unwrap();
-    let tty = dir.path().join("tty");
-    let summary_path = dir.path().join("summary.json");
-    let recording = dir.path().join("firmware.mcap");
-    // 64 simulated seconds, paced to the wall clock; the bridge starts the stream ~1 s in.
-    let sim = Command::new(build.path().join("lsm9ds1-sim"))
-        .arg(build.path().join("gait-fw.elf"))
-        .arg("--pty")
-        .arg(&tty)
-        .args(["--duration", "64", "--truth-dir"])
-        .arg(dir.path())
-        .arg("--summary")
-        .arg(&summary_path)
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    for _ in 0..100 {
-        if tty.exists() {
-            break;
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    }
-    let launch = write_launch(
-        dir.path(),
-        free_port(),
-        &format!(
-            "  - id: recorder\n    bin: gait-recorder\n    params: {{ output: '{}' }}\n  - id: serial-bridge\n    bin: gait-serial-bridge\n    params: {{ port: '{}', max-retry-s: 0.2 }}\n",
-            recording.display(),
-            tty.display()
-        ),
-    );
-    let launcher = start_launch(&launch);
-    let sim_out = sim.wait_with_output().unwrap();
-    assert!(
-        sim_out.status.success(),
-        "lsm9ds1-sim: {}",
-        String::from_utf8_lossy(&sim_out.stderr)
-    );
-    std::thread::sleep(Duration::from_secs(1));
-    stop_launch(launcher);
+    let run = run_with_bridge(build.path(), dir.path(), &["--duration", "64"]);
+    let s = &run.summary;
 
     // What the firmware configured and how it behaved, as the simulated sensor saw it.
-    let s: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(&summary_path).unwrap()).unwrap();
-    eprintln!("{s:#}");
     let reg = |k: &str| s[k].as_u64().unwrap();
     assert_eq!(s["crashed"], false);
     assert_eq!(
@@ -172,21 +208,7 @@ fn firmware_image_in_simavr_streams_every_sample_to_the_serial_bridge() {
         "a frame takes {mean_latency:.0} us on average from data-ready to its last byte"
     );
 
-    let ag = read_truth(&dir.path().join("ag.csv"));
-    let mag = read_truth(&dir.path().join("mag.csv"));
-    let rec = gait_recorder::Recording::open(&recording).unwrap();
-    let mut imu = Vec::new();
-    let mut status = NodeStatus::default();
-    for m in rec.messages().unwrap() {
-        let m = m.unwrap();
-        match m.topic.as_str() {
-            "gait/lb01/imu/raw" => imu.push(ImuRaw::decode(m.data.as_slice()).unwrap()),
-            "gait/lb01/status/serial-bridge" => {
-                status = NodeStatus::decode(m.data.as_slice()).unwrap()
-            }
-            _ => {}
-        }
-    }
+    let (ag, mag, imu, status) = (&run.ag, &run.mag, &run.imu, &run.status);
     assert!(!imu.is_empty(), "the serial bridge published nothing");
 
     // Counter: consecutive, nothing lost, nothing twice, 60+ simulated seconds.
@@ -216,7 +238,7 @@ fn firmware_image_in_simavr_streams_every_sample_to_the_serial_bridge() {
     // Values: each sample holds what the simulated sensor's registers held at that index.
     let mut temperatures = 0;
     let mut mag_seen = Vec::new();
-    for m in &imu {
+    for m in imu {
         let t = ag
             .get(&m.device_counter_unwrapped)
             .unwrap_or_else(|| panic!("no sensor sample {}", m.device_counter_unwrapped));
@@ -409,5 +431,99 @@ fn firmware_without_magnetometer_and_its_commands() {
     assert!(
         summary["nacked_addresses"].as_u64().unwrap() > 0,
         "the firmware looked for it"
+    );
+}
+
+/// The sensor leaves the bus for 2.5 s (a loose connector) and comes back at its power-on
+/// defaults: the firmware notices, sets it up again and streams on; the counter keeps device
+/// time across the gap (±1 sample), the bridge counts the gap as lost samples, and no sample
+/// holds anything but what the sensor measured.
+#[test]
+fn firmware_sets_the_sensor_up_again_after_a_drop_out() {
+    drop_out("10:12.5", 2.5..2.8);
+}
+
+/// A brown-out: the sensor resets to its defaults for 1 ms without the bus noticing; its
+/// interrupt lines (active high by default, no data) then read as data-ready. The firmware
+/// must see from STATUS_REG that there is no data and set the sensor up again.
+#[test]
+fn firmware_sets_the_sensor_up_again_after_a_brown_out() {
+    drop_out("10:10.001", 0.0..0.2);
+}
+
+fn drop_out(absent: &str, expected_missing_s: std::ops::Range<f64>) {
+    if !toolchain_present() {
+        return;
+    }
+    let build = tempfile::tempdir().unwrap();
+    make(build.path(), &["all", "sim"]);
+    let dir = tempfile::tempdir().unwrap();
+    let run = run_with_bridge(
+        build.path(),
+        dir.path(),
+        &["--duration", "24", "--ag-absent", absent],
+    );
+    assert_eq!(run.summary["ag_dropouts"].as_u64(), Some(1));
+    assert_eq!(
+        run.summary["ctrl_reg1_g"].as_u64(),
+        Some(0x89),
+        "set up again"
+    );
+    // The signal's acc_y is (257 n + 11) mod 2^16; 65281 = 257^-1 mod 2^16 recovers n.
+    let index = |m: &ImuRaw| ((m.acc_y as i64 - 11).rem_euclid(65536) * 65281) % 65536;
+    let mut offsets = Vec::new();
+    for m in &run.imu {
+        let n = index(m) as u64;
+        let t = run.ag.get(&n).unwrap_or_else(|| {
+            panic!(
+                "counter {}: values the sensor never held",
+                m.device_counter_unwrapped
+            )
+        });
+        let got = [m.acc_x, m.acc_y, m.acc_z, m.gyr_x, m.gyr_y, m.gyr_z];
+        let want: Vec<i32> = t[2..8].iter().map(|&v| v as i32).collect();
+        assert_eq!(
+            got.as_slice(),
+            want.as_slice(),
+            "counter {}",
+            m.device_counter_unwrapped
+        );
+        offsets.push(m.device_counter_unwrapped as i64 - n as i64);
+    }
+    let gaps: Vec<usize> = run
+        .imu
+        .windows(2)
+        .enumerate()
+        .filter(|(_, w)| w[1].device_counter_unwrapped != w[0].device_counter_unwrapped + 1)
+        .map(|(k, _)| k + 1)
+        .collect();
+    assert_eq!(gaps.len(), 1, "one gap, at the drop-out: {gaps:?}");
+    let (before, after) = run.imu.split_at(gaps[0]);
+    let missing =
+        after[0].device_counter_unwrapped - before.last().unwrap().device_counter_unwrapped - 1;
+    let missing_s = missing as f64 / ODR_HZ;
+    eprintln!(
+        "{absent}: {} samples before, {} after; {missing} missing ({missing_s:.3} s)",
+        before.len(),
+        after.len()
+    );
+    assert!(
+        expected_missing_s.contains(&missing_s),
+        "{missing_s:.3} s missing, expected {expected_missing_s:?}"
+    );
+    assert!(after[0].flags & ImuFlag::GapBefore as u32 != 0);
+    assert!(before.len() as f64 > 8.0 * ODR_HZ && after.len() as f64 > 10.0 * ODR_HZ);
+    // Device time across the gap: the counter follows the sensor's own sample index.
+    let (o1, o2) = (offsets[0], offsets[offsets.len() - 1]);
+    assert!(offsets[..gaps[0]].iter().all(|&o| o == o1));
+    assert!(offsets[gaps[0]..].iter().all(|&o| o == o2));
+    assert!(
+        (o2 - o1).abs() <= 1,
+        "counter off by {} samples after the gap",
+        o2 - o1
+    );
+    assert_eq!(
+        run.status.counters.get("lost_samples").copied(),
+        Some(missing as f64)
     );
 }
