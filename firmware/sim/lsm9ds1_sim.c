@@ -55,21 +55,24 @@ struct device {
     uint8_t present;    /* answers on the bus */
 };
 
+/* A part's sample clock. Its index n is device time: it goes on while the clock is stopped
+ * (power-down, reset, off the bus), as the samples the part would have made. */
+struct sample_clock {
+    struct device *dev;
+    void (*latch)(void); /* writes sample n into the output registers */
+    uint8_t running;
+    uint8_t pending; /* a sample is due but a read is in progress (BDU) */
+    double odr;
+    uint64_t t0, n, stop_cycle;
+};
+
 static struct {
     avr_t *avr;
     struct device ag, m;
     struct device *selected;
-    /* accelerometer/gyroscope sampling */
-    uint8_t ag_running;
-    double ag_odr;
-    uint64_t ag_t0, ag_n, ag_stop_cycle;
-    uint8_t ag_pending;
+    /* sample clocks of the accelerometer/gyroscope and of the magnetometer */
+    struct sample_clock agc, mc;
     uint64_t last_drdy_cycle;
-    /* magnetometer sampling */
-    uint8_t m_running;
-    double m_odr;
-    uint64_t m_t0, m_n, m_stop_cycle;
-    uint8_t m_pending;
     /* pty */
     int master, slave;
     uint8_t out_buf[1 << 20];
@@ -166,9 +169,9 @@ static uint64_t at_cycle(uint64_t t0, uint64_t n, double odr)
 
 static void latch_ag(void)
 {
-    double t = (double)S.ag_n / S.ag_odr;
+    double t = (double)S.agc.n / S.agc.odr;
     int16_t acc[3], gyr[3], temp;
-    ag_signal(S.ag_n, t, acc, gyr, &temp);
+    ag_signal(S.agc.n, t, acc, gyr, &temp);
     uint8_t *r = S.ag.regs;
     if (r[0x17] & 0x03)
         S.samples_overwritten++;
@@ -179,19 +182,19 @@ static void latch_ag(void)
     }
     r[0x17] |= 0x07; /* TDA GDA XLDA */
     if (S.ag_csv)
-        fprintf(S.ag_csv, "%llu,%.9f,%d,%d,%d,%d,%d,%d,%d\n", (unsigned long long)S.ag_n, t,
+        fprintf(S.ag_csv, "%llu,%.9f,%d,%d,%d,%d,%d,%d,%d\n", (unsigned long long)S.agc.n, t,
                 acc[0], acc[1], acc[2], gyr[0], gyr[1], gyr[2], temp);
     S.last_drdy_cycle = S.avr->cycle;
-    S.drdy_cycle[S.ag_n & 0xFF] = S.avr->cycle;
-    S.ag_n++;
+    S.drdy_cycle[S.agc.n & 0xFF] = S.avr->cycle;
+    S.agc.n++;
     update_pins();
 }
 
 static void latch_m(void)
 {
-    double t = (double)S.m_n / S.m_odr;
+    double t = (double)S.mc.n / S.mc.odr;
     int16_t mag[3];
-    m_signal(S.m_n, t, mag);
+    m_signal(S.mc.n, t, mag);
     uint8_t *r = S.m.regs;
     if (r[0x27] & 0x08) {
         S.mag_overwritten++;
@@ -201,37 +204,63 @@ static void latch_m(void)
         put16(r + 0x28 + 2 * i, mag[i]);
     r[0x27] |= 0x0F;
     if (S.m_csv)
-        fprintf(S.m_csv, "%llu,%.9f,%d,%d,%d\n", (unsigned long long)S.m_n, t, mag[0], mag[1],
+        fprintf(S.m_csv, "%llu,%.9f,%d,%d,%d\n", (unsigned long long)S.mc.n, t, mag[0], mag[1],
                 mag[2]);
-    S.m_n++;
+    S.mc.n++;
 }
 
-static avr_cycle_count_t ag_tick(avr_t *avr, avr_cycle_count_t when, void *param)
+static uint64_t at_cycle(uint64_t t0, uint64_t n, double odr);
+
+static avr_cycle_count_t clock_tick(avr_t *avr, avr_cycle_count_t when, void *param)
 {
     (void)avr;
-    (void)param;
-    if (!S.ag_running)
-        return 0;
-    if (S.ag.in_read)
-        S.ag_pending = 1; /* BDU: the output registers change after the read */
-    else
-        latch_ag();
     (void)when;
-    return at_cycle(S.ag_t0, S.ag_n + S.ag_pending, S.ag_odr);
+    struct sample_clock *c = param;
+    if (!c->running)
+        return 0;
+    if (c->dev->in_read)
+        c->pending = 1; /* BDU: the output registers change after the read */
+    else
+        c->latch();
+    return at_cycle(c->t0, c->n + c->pending, c->odr);
 }
 
-static avr_cycle_count_t m_tick(avr_t *avr, avr_cycle_count_t when, void *param)
+static void clock_stop(struct sample_clock *c)
 {
-    (void)avr;
-    (void)param;
-    (void)when;
-    if (!S.m_running)
-        return 0;
-    if (S.m.in_read)
-        S.m_pending = 1;
-    else
-        latch_m();
-    return at_cycle(S.m_t0, S.m_n + S.m_pending, S.m_odr);
+    if (c->running)
+        c->stop_cycle = S.avr->cycle;
+    c->running = 0;
+    c->pending = 0;
+    avr_cycle_timer_cancel(S.avr, clock_tick, c);
+}
+
+/* A new rate (0 = power-down) restarts the clock one period from now; the index goes on. */
+static void clock_set_rate(struct sample_clock *c, double odr)
+{
+    if (odr == c->odr && c->running == (odr > 0))
+        return;
+    uint8_t was_running = c->running;
+    clock_stop(c);
+    if (odr > 0 && c->n > 0 && !was_running)
+        c->n += (uint64_t)llround((double)(S.avr->cycle - c->stop_cycle) * odr / CPU_HZ);
+    c->odr = odr;
+    c->running = odr > 0;
+    if (c->running) {
+        c->t0 = S.avr->cycle - (uint64_t)llround((double)c->n * CPU_HZ / odr) +
+                (uint64_t)llround(CPU_HZ / odr);
+        avr_cycle_timer_register(S.avr, at_cycle(c->t0, c->n, odr) - S.avr->cycle, clock_tick,
+                                 c);
+    }
+}
+
+/* Samples due during a read that touched the output registers land when it ends. */
+static void clock_release(struct sample_clock *c)
+{
+    c->dev->in_read = 0;
+    if (c->pending) {
+        c->pending = 0;
+        c->latch();
+    }
 }
 
 static void ag_reset(void)
@@ -241,10 +270,7 @@ static void ag_reset(void)
     S.ag.regs[0x1E] = 0x38;
     S.ag.regs[0x1F] = 0x38;
     S.ag.regs[0x22] = 0x04;
-    if (S.ag_running)
-        S.ag_stop_cycle = S.avr->cycle;
-    S.ag_running = 0;
-    avr_cycle_timer_cancel(S.avr, ag_tick, NULL);
+    clock_stop(&S.agc);
     update_pins();
 }
 
@@ -254,52 +280,18 @@ static void m_reset(void)
     S.m.regs[0x0F] = 0x3D;
     S.m.regs[0x20] = 0x10;
     S.m.regs[0x22] = 0x03;
-    if (S.m_running)
-        S.m_stop_cycle = S.avr->cycle;
-    S.m_running = 0;
-    avr_cycle_timer_cancel(S.avr, m_tick, NULL);
+    clock_stop(&S.mc);
 }
 
 static void reschedule_ag(void)
 {
     uint8_t *r = S.ag.regs;
-    double odr = gyro_odr(r[0x10]) > 0 ? gyro_odr(r[0x10]) : xl_odr(r[0x20]);
-    if (odr == S.ag_odr && S.ag_running == (odr > 0))
-        return;
-    avr_cycle_timer_cancel(S.avr, ag_tick, NULL);
-    if (S.ag_running)
-        S.ag_stop_cycle = S.avr->cycle;
-    if (odr > 0 && S.ag_n > 0 && !S.ag_running) /* the index is device time: it went on */
-        S.ag_n += (uint64_t)llround((double)(S.avr->cycle - S.ag_stop_cycle) * odr / CPU_HZ);
-    S.ag_odr = odr;
-    S.ag_running = odr > 0;
-    if (S.ag_running) {
-        /* a new rate restarts the sample clock; the index goes on */
-        S.ag_t0 = S.avr->cycle - (uint64_t)llround((double)S.ag_n * CPU_HZ / odr) +
-                  (uint64_t)llround(CPU_HZ / odr);
-        avr_cycle_timer_register(S.avr, at_cycle(S.ag_t0, S.ag_n, odr) - S.avr->cycle, ag_tick,
-                                 NULL);
-    }
+    clock_set_rate(&S.agc, gyro_odr(r[0x10]) > 0 ? gyro_odr(r[0x10]) : xl_odr(r[0x20]));
 }
 
 static void reschedule_m(void)
 {
-    double odr = m_odr(S.m.regs[0x20], S.m.regs[0x22]);
-    if (odr == S.m_odr && S.m_running == (odr > 0))
-        return;
-    avr_cycle_timer_cancel(S.avr, m_tick, NULL);
-    if (S.m_running)
-        S.m_stop_cycle = S.avr->cycle;
-    if (odr > 0 && S.m_n > 0 && !S.m_running)
-        S.m_n += (uint64_t)llround((double)(S.avr->cycle - S.m_stop_cycle) * odr / CPU_HZ);
-    S.m_odr = odr;
-    S.m_running = odr > 0;
-    if (S.m_running) {
-        S.m_t0 = S.avr->cycle - (uint64_t)llround((double)S.m_n * CPU_HZ / odr) +
-                 (uint64_t)llround(CPU_HZ / odr);
-        avr_cycle_timer_register(S.avr, at_cycle(S.m_t0, S.m_n, odr) - S.avr->cycle, m_tick,
-                                 NULL);
-    }
+    clock_set_rate(&S.mc, m_odr(S.m.regs[0x20], S.m.regs[0x22]));
 }
 
 /* The A/G part leaves the bus (power lost: registers and sample clock gone) and comes back
@@ -311,19 +303,11 @@ static avr_cycle_count_t ag_leaves(avr_t *avr, avr_cycle_count_t when, void *par
     (void)when;
     (void)param;
     S.ag.present = 0;
-    if (S.ag_running)
-        S.ag_stop_cycle = S.avr->cycle;
-    S.ag_running = 0;
-    S.ag_pending = 0;
-    avr_cycle_timer_cancel(S.avr, ag_tick, NULL);
+    clock_stop(&S.agc);
     S.dropouts++;
     S.mag_fitted = S.m.present; /* one package, one connector: the magnetometer goes too */
     S.m.present = 0;
-    if (S.m_running)
-        S.m_stop_cycle = S.avr->cycle;
-    S.m_running = 0;
-    S.m_pending = 0;
-    avr_cycle_timer_cancel(S.avr, m_tick, NULL);
+    clock_stop(&S.mc);
     update_pins();
     return 0;
 }
@@ -335,10 +319,8 @@ static avr_cycle_count_t ag_returns(avr_t *avr, avr_cycle_count_t when, void *pa
     (void)param;
     S.ag.present = 1;
     ag_reset();
-    S.ag_odr = 0;
     S.m.present = S.mag_fitted;
     m_reset();
-    S.m_odr = 0;
     return 0;
 }
 
@@ -439,16 +421,8 @@ static void end_transaction(void)
             S.read_txn_max = t;
         }
     }
-    S.ag.in_read = 0;
-    S.m.in_read = 0;
-    if (S.ag_pending) {
-        S.ag_pending = 0;
-        latch_ag();
-    }
-    if (S.m_pending) {
-        S.m_pending = 0;
-        latch_m();
-    }
+    clock_release(&S.agc);
+    clock_release(&S.mc);
     S.selected = NULL;
 }
 
@@ -579,7 +553,7 @@ static void uart_hook(struct avr_irq_t *irq, uint32_t value, void *param)
         S.latency_sum += lat;
         if (lat > S.latency_max)
             S.latency_max = lat;
-        if (lat > (uint64_t)(CPU_HZ / S.ag_odr))
+        if (lat > (uint64_t)(CPU_HZ / S.agc.odr))
             S.late_frames++;
         /* With the UART idle at data-ready, the first byte's time is the firmware's own
          * service time: bus reads + encoding. */
@@ -718,6 +692,8 @@ int main(int argc, char **argv)
     flags &= ~(uint32_t)(AVR_UART_FLAG_STDIO | AVR_UART_FLAG_POOL_SLEEP);
     avr_ioctl(S.avr, AVR_IOCTL_UART_SET_FLAGS('0'), &flags);
 
+    S.agc = (struct sample_clock){.dev = &S.ag, .latch = latch_ag};
+    S.mc = (struct sample_clock){.dev = &S.m, .latch = latch_m};
     S.ag.addr = AG_ADDR;
     S.ag.present = 1;
     S.m.addr = M_ADDR;
@@ -800,8 +776,8 @@ int main(int argc, char **argv)
             "  \"bus_transactions\": %llu, \"bus_busy_us\": %.0f, \"ag_dropouts\": %llu\n}\n",
             CPU_HZ, sim_s, wall_since(&S.wall0), state == cpu_Crashed ? "true" : "false", r[0x10],
             r[0x11], r[0x20], r[0x21], r[0x22], r[0x0C], r[0x0D], S.m.regs[0x20], S.m.regs[0x21],
-            S.m.regs[0x22], S.ag_running ? S.ag_odr : 0, S.m_running ? S.m_odr : 0,
-            (unsigned long long)S.ag_n, (unsigned long long)S.m_n,
+            S.m.regs[0x22], S.agc.running ? S.agc.odr : 0, S.mc.running ? S.mc.odr : 0,
+            (unsigned long long)S.agc.n, (unsigned long long)S.mc.n,
             (unsigned long long)S.samples_overwritten, (unsigned long long)S.mag_overwritten,
             (unsigned long long)S.readonly_writes, (unsigned long long)S.reserved_reads,
             (unsigned long long)S.nacked_addresses, (unsigned long long)S.cmd_bytes,

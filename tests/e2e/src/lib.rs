@@ -160,6 +160,44 @@ pub fn write_launch(dir: &Path, port: u16, nodes: &str) -> PathBuf {
     path
 }
 
+/// A launch file in `dir` with the recorder (to `recording`) and the serial bridge on `port`;
+/// `extra` adds bridge parameters (`, legacy: true`).
+pub fn bridge_launch(dir: &Path, port: &Path, recording: &Path, extra: &str) -> PathBuf {
+    write_launch(
+        dir,
+        free_port(),
+        &format!(
+            "  - id: recorder\n    bin: gait-recorder\n    params: {{ output: '{}' }}\n  - id: serial-bridge\n    bin: gait-serial-bridge\n    params: {{ port: '{}', max-retry-s: 0.2{extra} }}\n",
+            recording.display(),
+            port.display()
+        ),
+    )
+}
+
+/// The raw samples and the serial bridge's last status in a recording of `bridge_launch`.
+pub fn bridged_samples(
+    recording: &Path,
+) -> (Vec<gait_schemas::v1::ImuRaw>, gait_schemas::v1::NodeStatus) {
+    use prost::Message;
+    let rec = gait_recorder::Recording::open(recording).expect("opening the recording");
+    let mut imu = Vec::new();
+    let mut status = gait_schemas::v1::NodeStatus::default();
+    for m in rec.messages().expect("reading the recording") {
+        let m = m.expect("a message");
+        match m.topic.as_str() {
+            "gait/lb01/imu/raw" => {
+                imu.push(gait_schemas::v1::ImuRaw::decode(m.data.as_slice()).expect("an ImuRaw"))
+            }
+            "gait/lb01/status/serial-bridge" => {
+                status =
+                    gait_schemas::v1::NodeStatus::decode(m.data.as_slice()).expect("a NodeStatus")
+            }
+            _ => {}
+        }
+    }
+    (imu, status)
+}
+
 /// The single recording the recorder wrote into `dir`.
 pub fn only_recording(dir: &Path) -> PathBuf {
     let found: Vec<PathBuf> = std::fs::read_dir(dir)

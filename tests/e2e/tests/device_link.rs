@@ -33,15 +33,7 @@ fn run_link(dir: &Path, sim_args: &[&str], bridge_params: &str, seconds: f64) ->
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    let launch = write_launch(
-        dir,
-        free_port(),
-        &format!(
-            "  - id: recorder\n    bin: gait-recorder\n    params: {{ output: '{}' }}\n  - id: serial-bridge\n    bin: gait-serial-bridge\n    params: {{ port: '{}', max-retry-s: 0.2{bridge_params} }}\n",
-            recording.display(),
-            tty.display()
-        ),
-    );
+    let launch = bridge_launch(dir, &tty, &recording, bridge_params);
     let launcher = start_launch(&launch);
     let sim_out = sim.wait_with_output().unwrap();
     assert!(
@@ -54,19 +46,7 @@ fn run_link(dir: &Path, sim_args: &[&str], bridge_params: &str, seconds: f64) ->
 
     let truth: serde_json::Value =
         serde_json::from_slice(&std::fs::read(&truth_path).unwrap()).unwrap();
-    let rec = gait_recorder::Recording::open(&recording).unwrap();
-    let mut imu = Vec::new();
-    let mut bridge_status = NodeStatus::default();
-    for m in rec.messages().unwrap() {
-        let m = m.unwrap();
-        match m.topic.as_str() {
-            "gait/lb01/imu/raw" => imu.push(ImuRaw::decode(m.data.as_slice()).unwrap()),
-            "gait/lb01/status/serial-bridge" => {
-                bridge_status = NodeStatus::decode(m.data.as_slice()).unwrap()
-            }
-            _ => {}
-        }
-    }
+    let (imu, bridge_status) = bridged_samples(&recording);
     Run {
         truth,
         imu,
@@ -222,15 +202,7 @@ fn the_bridge_waits_for_a_device_that_is_not_there_yet() {
     let dir = tempfile::tempdir().unwrap();
     let tty = dir.path().join("late-tty");
     let recording = dir.path().join("late.mcap");
-    let launch = write_launch(
-        dir.path(),
-        free_port(),
-        &format!(
-            "  - id: recorder\n    bin: gait-recorder\n    params: {{ output: '{}' }}\n  - id: serial-bridge\n    bin: gait-serial-bridge\n    params: {{ port: '{}', max-retry-s: 0.2 }}\n",
-            recording.display(),
-            tty.display()
-        ),
-    );
+    let launch = bridge_launch(dir.path(), &tty, &recording, "");
     let launcher = start_launch(&launch);
     std::thread::sleep(Duration::from_secs(3));
     let sim = Command::new(bin("gait"))
@@ -276,14 +248,8 @@ fn tcp_link_with_a_csv_source_in_sensor_counts() {
         .stderr(Stdio::null())
         .spawn()
         .unwrap();
-    let launch = write_launch(
-        dir.path(),
-        free_port(),
-        &format!(
-            "  - id: recorder\n    bin: gait-recorder\n    params: {{ output: '{}' }}\n  - id: serial-bridge\n    bin: gait-serial-bridge\n    params: {{ port: 'tcp://127.0.0.1:{port}', max-retry-s: 0.2 }}\n",
-            recording.display()
-        ),
-    );
+    let endpoint = std::path::PathBuf::from(format!("tcp://127.0.0.1:{port}"));
+    let launch = bridge_launch(dir.path(), &endpoint, &recording, "");
     let launcher = start_launch(&launch);
     let sim_out = sim.wait_with_output().unwrap();
     assert!(sim_out.status.success());

@@ -13,7 +13,6 @@ use std::time::Duration;
 use gait_e2e::*;
 use gait_schemas::Stamped;
 use gait_schemas::v1::{ImuFlag, ImuRaw, NodeStatus};
-use prost::Message;
 
 const ODR_HZ: f64 = 238.0;
 
@@ -102,15 +101,7 @@ fn run_with_bridge(build: &Path, dir: &Path, sim_args: &[&str]) -> BridgedRun {
         }
         std::thread::sleep(Duration::from_millis(20));
     }
-    let launch = write_launch(
-        dir,
-        free_port(),
-        &format!(
-            "  - id: recorder\n    bin: gait-recorder\n    params: {{ output: '{}' }}\n  - id: serial-bridge\n    bin: gait-serial-bridge\n    params: {{ port: '{}', max-retry-s: 0.2 }}\n",
-            recording.display(),
-            tty.display()
-        ),
-    );
+    let launch = bridge_launch(dir, &tty, &recording, "");
     let launcher = start_launch(&launch);
     let sim_out = sim.wait_with_output().unwrap();
     assert!(
@@ -124,19 +115,7 @@ fn run_with_bridge(build: &Path, dir: &Path, sim_args: &[&str]) -> BridgedRun {
     let summary: serde_json::Value =
         serde_json::from_slice(&std::fs::read(&summary_path).unwrap()).unwrap();
     eprintln!("{summary:#}");
-    let rec = gait_recorder::Recording::open(&recording).unwrap();
-    let mut imu = Vec::new();
-    let mut status = NodeStatus::default();
-    for m in rec.messages().unwrap() {
-        let m = m.unwrap();
-        match m.topic.as_str() {
-            "gait/lb01/imu/raw" => imu.push(ImuRaw::decode(m.data.as_slice()).unwrap()),
-            "gait/lb01/status/serial-bridge" => {
-                status = NodeStatus::decode(m.data.as_slice()).unwrap()
-            }
-            _ => {}
-        }
-    }
+    let (imu, status) = bridged_samples(&recording);
     BridgedRun {
         summary,
         ag: read_truth(&dir.join("ag.csv")),
