@@ -203,6 +203,8 @@ int main(void)
             if (since_setup >= RETRY_TICKS) {
                 sensor_ok = configure_ag();
                 mag_ok = sensor_ok && configure_mag();
+                if (sensor_ok && streaming)
+                    send_device_info(); /* the host learns the sensor (and magnetometer) is back */
                 /* last_poll stays: the next loop adds the set-up time to since_sample */
                 since_setup = idle = 0;
                 not_ready = bus_errors = 0;

@@ -23,6 +23,8 @@ pub const FLAG_MAG: u8 = 0x01;
 pub const FLAG_TEMPERATURE: u8 = 0x02;
 pub const FLAG_OVERRUN: u8 = 0x04;
 pub const SENSOR_LSM9DS1: u8 = 1;
+/// DEVICE_INFO's sensor when the sensor does not answer (the firmware keeps trying).
+pub const SENSOR_NONE: u8 = 0;
 
 /// Commands (host → device).
 pub const CMD_START: u8 = b's';

@@ -169,10 +169,10 @@ impl BridgeCore {
                 ..Default::default()
             }),
             firmware_version: String::from_utf8_lossy(info.firmware()).into_owned(),
-            sensor: if info.sensor == gait_sensor_protocol::SENSOR_LSM9DS1 {
-                "LSM9DS1"
-            } else {
-                "unknown"
+            sensor: match info.sensor {
+                gait_sensor_protocol::SENSOR_LSM9DS1 => SENSOR_LSM9DS1,
+                gait_sensor_protocol::SENSOR_NONE => SENSOR_NONE,
+                _ => "unknown",
             }
             .into(),
             protocol_version: info.protocol_version as u32,
@@ -310,6 +310,11 @@ impl BridgeCore {
     }
 }
 
+/// `DeviceInfo.sensor` names.
+pub const SENSOR_LSM9DS1: &str = "LSM9DS1";
+/// The device says its sensor does not answer.
+pub const SENSOR_NONE: &str = "none";
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -325,6 +330,20 @@ mod tests {
         let mut out = [0u8; MAX_FRAME];
         let n = encode(&Frame::Sample(s), &mut out);
         out[..n].to_vec()
+    }
+
+    #[test]
+    fn a_device_without_its_sensor_says_so() {
+        let mut info = DeviceInfo::new(8, 500, 0, 2380, 0, "gait-fw 1.0.0");
+        info.sensor = gait_sensor_protocol::SENSOR_NONE;
+        let mut wire = [0u8; MAX_FRAME];
+        let n = encode(&Frame::DeviceInfo(info), &mut wire);
+        let mut core = BridgeCore::new("lb01", Ranges::default(), None);
+        let out = core.push(&wire[..n], T0);
+        let Some(Output::DeviceInfo(d)) = out.first() else {
+            panic!("no DeviceInfo: {out:?}")
+        };
+        assert_eq!(d.sensor, SENSOR_NONE);
     }
 
     const T0: u64 = 1_700_000_000_000_000_000;

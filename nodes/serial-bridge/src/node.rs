@@ -250,6 +250,11 @@ async fn publish(
     match output {
         Output::Imu(mut m) => imu.put(&mut m).await?,
         Output::DeviceInfo(mut info) => {
+            if info.sensor == crate::core::SENSOR_NONE {
+                tracing::warn!(
+                    "the device reports that its sensor does not answer (wiring, power); it keeps trying"
+                );
+            }
             info_pub.put(&mut info).await?;
             *last_info = Some(info);
         }

@@ -74,6 +74,8 @@ struct BridgedRun {
     mag: BTreeMap<u64, Vec<f64>>,
     imu: Vec<ImuRaw>,
     status: NodeStatus,
+    /// What the launched nodes printed.
+    log: String,
 }
 
 /// The firmware image in `lsm9ds1-sim` (paced to the wall clock) with the serial bridge and the
@@ -110,7 +112,7 @@ fn run_with_bridge(build: &Path, dir: &Path, sim_args: &[&str]) -> BridgedRun {
         String::from_utf8_lossy(&sim_out.stderr)
     );
     std::thread::sleep(Duration::from_secs(1));
-    stop_launch(launcher);
+    let log = text(&stop_launch(launcher));
 
     let summary: serde_json::Value =
         serde_json::from_slice(&std::fs::read(&summary_path).unwrap()).unwrap();
@@ -122,6 +124,7 @@ fn run_with_bridge(build: &Path, dir: &Path, sim_args: &[&str]) -> BridgedRun {
         mag: read_truth(&dir.join("mag.csv")),
         imu,
         status,
+        log,
     }
 }
 
@@ -505,4 +508,45 @@ fn drop_out(absent: &str, expected_missing_s: std::ops::Range<f64>) {
         run.status.counters.get("lost_samples").copied(),
         Some(missing as f64)
     );
+}
+
+/// The sensor does not answer when the unit starts (not plugged in yet): DEVICE_INFO says
+/// sensor 0, the bridge warns, and once the sensor is there the firmware sets it up by itself
+/// and streams.
+#[test]
+fn firmware_waits_for_a_sensor_that_is_not_there_yet() {
+    if !toolchain_present() {
+        return;
+    }
+    let build = tempfile::tempdir().unwrap();
+    make(build.path(), &["all", "sim"]);
+    let dir = tempfile::tempdir().unwrap();
+    let run = run_with_bridge(
+        build.path(),
+        dir.path(),
+        &["--duration", "12", "--ag-absent", "0.001:6", "--no-mag"],
+    );
+    assert!(
+        run.log.contains("its sensor does not answer"),
+        "no warning from the bridge:\n{}",
+        run.log
+    );
+    let streamed_s = run.imu.len() as f64 / ODR_HZ;
+    assert!(
+        (4.0..6.1).contains(&streamed_s),
+        "{streamed_s:.2} s streamed"
+    );
+    assert!(
+        run.imu
+            .windows(2)
+            .all(|w| w[1].device_counter_unwrapped == w[0].device_counter_unwrapped + 1)
+    );
+    for m in &run.imu {
+        let t = &run.ag[&m.device_counter_unwrapped];
+        assert_eq!(
+            m.acc_y, t[3] as i32,
+            "counter {}",
+            m.device_counter_unwrapped
+        );
+    }
 }
