@@ -76,6 +76,21 @@ struct BridgedRun {
     status: NodeStatus,
     /// What the launched nodes printed.
     log: String,
+    /// `make size`'s line: flash and RAM use of the image.
+    size: String,
+}
+
+/// Builds the image and the harness and runs them with the bridge (`None`: no toolchain).
+fn simulate(sim_args: &[&str]) -> Option<BridgedRun> {
+    if !toolchain_present() {
+        return None;
+    }
+    let build = tempfile::tempdir().unwrap();
+    make(build.path(), &["all", "sim"]);
+    let dir = tempfile::tempdir().unwrap();
+    let mut run = run_with_bridge(build.path(), dir.path(), sim_args);
+    run.size = std::fs::read_to_string(build.path().join("size.txt")).unwrap();
+    Some(run)
 }
 
 /// The firmware image in `lsm9ds1-sim` (paced to the wall clock) with the serial bridge and the
@@ -125,28 +140,24 @@ fn run_with_bridge(build: &Path, dir: &Path, sim_args: &[&str]) -> BridgedRun {
         imu,
         status,
         log,
+        size: String::new(),
     }
 }
 
 #[test]
 fn firmware_image_in_simavr_streams_every_sample_to_the_serial_bridge() {
-    if !toolchain_present() {
+    let Some(run) = simulate(&["--duration", "64"]) else {
         return;
-    }
-    let build = tempfile::tempdir().unwrap();
-    make(build.path(), &["all", "sim"]);
+    };
     // "gait-fw: flash F of 32768 bytes (..), RAM R of 2048 bytes (..) before the stack"
-    let size = std::fs::read_to_string(build.path().join("size.txt")).unwrap();
-    let numbers: Vec<u64> = size
+    let numbers: Vec<u64> = run
+        .size
         .split(|c: char| !c.is_ascii_digit())
         .filter_map(|w| w.parse().ok())
         .collect();
     let (flash, ram) = (numbers[0], numbers[4]);
-    assert!(flash > 1000 && flash < 32768 - 512, "{size}"); // 512 bytes: the Optiboot loader
-    assert!(ram > 0 && ram < 1024, "{size}"); // half of the RAM left to the stack
-
-    let dir = tempfile::tempdir().unwrap();
-    let run = run_with_bridge(build.path(), dir.path(), &["--duration", "64"]);
+    assert!(flash > 1000 && flash < 32768 - 512, "{}", run.size); // 512 bytes: Optiboot
+    assert!(ram > 0 && ram < 1024, "{}", run.size); // half of the RAM left to the stack
     let s = &run.summary;
 
     // What the firmware configured and how it behaved, as the simulated sensor saw it.
@@ -434,17 +445,9 @@ fn firmware_sets_the_sensor_up_again_after_a_brown_out() {
 }
 
 fn drop_out(absent: &str, expected_missing_s: std::ops::Range<f64>) {
-    if !toolchain_present() {
+    let Some(run) = simulate(&["--duration", "24", "--ag-absent", absent]) else {
         return;
-    }
-    let build = tempfile::tempdir().unwrap();
-    make(build.path(), &["all", "sim"]);
-    let dir = tempfile::tempdir().unwrap();
-    let run = run_with_bridge(
-        build.path(),
-        dir.path(),
-        &["--duration", "24", "--ag-absent", absent],
-    );
+    };
     assert_eq!(run.summary["ag_dropouts"].as_u64(), Some(1));
     assert_eq!(
         run.summary["ctrl_reg1_g"].as_u64(),
@@ -515,17 +518,9 @@ fn drop_out(absent: &str, expected_missing_s: std::ops::Range<f64>) {
 /// and streams.
 #[test]
 fn firmware_waits_for_a_sensor_that_is_not_there_yet() {
-    if !toolchain_present() {
+    let Some(run) = simulate(&["--duration", "12", "--ag-absent", "0.001:6", "--no-mag"]) else {
         return;
-    }
-    let build = tempfile::tempdir().unwrap();
-    make(build.path(), &["all", "sim"]);
-    let dir = tempfile::tempdir().unwrap();
-    let run = run_with_bridge(
-        build.path(),
-        dir.path(),
-        &["--duration", "12", "--ag-absent", "0.001:6", "--no-mag"],
-    );
+    };
     assert!(
         run.log.contains("its sensor does not answer"),
         "no warning from the bridge:\n{}",
