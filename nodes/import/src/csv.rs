@@ -31,6 +31,99 @@ pub enum CsvError {
     Empty,
     #[error("cannot read the CSV: {0}")]
     Read(String),
+    #[error("{0}")]
+    Units(String),
+}
+
+/// Samples whose median acceleration magnitude decides whether the file is in m/s².
+const UNIT_WINDOW: usize = 1000;
+/// Full scale of the widest common MEMS gyroscopes (±2000 °/s): no body-worn sensor turns
+/// faster, so many samples beyond it mean the column is in °/s, not rad/s.
+const GYRO_LIMIT_RADPS: f64 = 2000.0 * std::f64::consts::PI / 180.0;
+
+/// Checks that the columns hold what their names say (m/s², rad/s, µT): a file in g, mg or °/s
+/// would otherwise give plausible-looking but wrong gait numbers. Streaming: the accelerometer is
+/// judged on the median |a| of the first samples (gravity dominates it in any recording of a
+/// worn sensor), the gyroscope as soon as 1 % of the samples lie beyond any gyroscope's range.
+#[derive(Debug, Default)]
+struct UnitCheck {
+    acc_norms: Vec<f64>,
+    mag_norms: Vec<f64>,
+    decided: bool,
+    samples: u64,
+    gyro_over_range: u64,
+}
+
+impl UnitCheck {
+    fn push(&mut self, s: &CsvSample) -> Result<(), CsvError> {
+        self.samples += 1;
+        if s.gyr_radps.iter().any(|w| w.abs() > GYRO_LIMIT_RADPS) {
+            self.gyro_over_range += 1;
+            if self.gyro_over_range >= 10 && self.gyro_over_range * 100 >= self.samples {
+                return Err(CsvError::Units(format!(
+                    "{} of the first {} samples have an angular velocity beyond {:.1} rad/s (2000 °/s, the range of a gyroscope): the gyr_*_rads columns look like °/s; convert them with × π/180",
+                    self.gyro_over_range, self.samples, GYRO_LIMIT_RADPS
+                )));
+            }
+        }
+        if !self.decided {
+            let norm = |v: &[f64; 3]| v.iter().map(|x| x * x).sum::<f64>().sqrt();
+            self.acc_norms.push(norm(&s.acc_mps2));
+            if let Some(m) = &s.mag_ut {
+                self.mag_norms.push(norm(m));
+            }
+            if self.acc_norms.len() >= UNIT_WINDOW {
+                return self.decide();
+            }
+        }
+        Ok(())
+    }
+
+    /// Decides on what was read (at the end of a file shorter than the window).
+    fn decide(&mut self) -> Result<(), CsvError> {
+        if self.decided {
+            return Ok(());
+        }
+        self.decided = true;
+        let n = self.acc_norms.len();
+        let (acc, mag) = (median(&mut self.acc_norms), median(&mut self.mag_norms));
+        self.acc_norms = Vec::new();
+        self.mag_norms = Vec::new();
+        // Fewer samples than a second or two of any recording: nothing to judge by.
+        let Some(acc) = acc.filter(|_| n >= 100) else {
+            return Ok(());
+        };
+        let unit = if (0.5..2.0).contains(&acc) {
+            Some("g: multiply by 9.80665")
+        } else if (500.0..2000.0).contains(&acc) {
+            Some("mg: multiply by 0.00980665")
+        } else if !(7.0..13.0).contains(&acc) {
+            Some("an unknown unit")
+        } else {
+            None
+        };
+        if let Some(unit) = unit {
+            return Err(CsvError::Units(format!(
+                "the median acceleration magnitude of the first {n} samples is {acc:.3}, not gravity's 9.81 m/s²: the acc_*_mps2 columns look like {unit}"
+            )));
+        }
+        // The Earth's field is 22–67 µT everywhere; 0.2–0.7 is the same field in gauss.
+        if mag.is_some_and(|m| m < 2.0) {
+            return Err(CsvError::Units(format!(
+                "the median magnetic field of the first {n} samples is {:.3}, not the Earth's 22–67 µT: the mag_*_ut columns look like gauss; multiply by 100",
+                mag.unwrap_or_default()
+            )));
+        }
+        Ok(())
+    }
+}
+
+fn median(v: &mut [f64]) -> Option<f64> {
+    if v.is_empty() {
+        return None;
+    }
+    v.sort_by(f64::total_cmp);
+    Some(v[v.len() / 2])
 }
 
 const REQUIRED: [&str; 7] = [
@@ -54,6 +147,7 @@ pub struct CsvReader<R: Read> {
     ref_q: Option<[usize; 4]>,
     movement: Option<usize>,
     previous_t: Option<f64>,
+    units: UnitCheck,
     /// Rows skipped because a value was NaN or infinite.
     pub skipped_non_finite: u64,
     pub rows: u64,
@@ -97,6 +191,7 @@ impl<R: Read> CsvReader<R> {
             ref_q,
             movement: find("movement"),
             previous_t: None,
+            units: UnitCheck::default(),
             skipped_non_finite: 0,
             rows: 0,
         })
@@ -176,7 +271,11 @@ impl<R: Read> Iterator for CsvReader<R> {
 
     fn next(&mut self) -> Option<Self::Item> {
         loop {
-            let record = match self.records.next()? {
+            let Some(record) = self.records.next() else {
+                // A file shorter than the unit window is judged on all its samples.
+                return self.units.decide().err().map(Err);
+            };
+            let record = match record {
                 Ok(r) => r,
                 Err(e) => {
                     let line = e.position().map_or(0, |p| p.line());
@@ -189,7 +288,9 @@ impl<R: Read> Iterator for CsvReader<R> {
             self.rows += 1;
             let line = record.position().map_or(self.rows + 1, |p| p.line());
             match self.parse(&record, line) {
-                Ok(Some(sample)) => return Some(Ok(sample)),
+                Ok(Some(sample)) => {
+                    return Some(self.units.push(&sample).map(|()| sample));
+                }
                 Ok(None) => continue,
                 Err(e) => return Some(Err(e)),
             }
@@ -250,5 +351,70 @@ mod tests {
             matches!(err, CsvError::TimeNotIncreasing { line: 3, .. }),
             "{err}"
         );
+    }
+
+    /// `n` rows of a walk-like signal: gravity on x plus a 2 Hz sway, 1 rad/s of yaw, scaled.
+    fn walk(n: usize, acc_scale: f64, gyr_scale: f64, mag: Option<f64>) -> String {
+        let mut text = HEAD.trim_end().to_owned();
+        if mag.is_some() {
+            text += ",mag_x_ut,mag_y_ut,mag_z_ut";
+        }
+        text += "\n";
+        for i in 0..n {
+            let t = i as f64 / 100.0;
+            let w = (2.0 * std::f64::consts::TAU * t).sin();
+            let acc = [9.81 + 2.0 * w, 0.5 * w, 1.0];
+            let gyr = [1.0 * w, 0.3, -0.2];
+            text += &format!("{t}");
+            for a in acc {
+                text += &format!(",{}", a * acc_scale);
+            }
+            for g in gyr {
+                text += &format!(",{}", g * gyr_scale);
+            }
+            if let Some(m) = mag {
+                text += &format!(",{},0,{}", 20.0 * m, 40.0 * m);
+            }
+            text += "\n";
+        }
+        text
+    }
+
+    #[test]
+    fn si_units_pass_the_unit_check() {
+        assert_eq!(read(&walk(3000, 1.0, 1.0, Some(1.0))).unwrap().len(), 3000);
+        // Shorter than the window: judged at the end, still fine.
+        assert_eq!(read(&walk(300, 1.0, 1.0, None)).unwrap().len(), 300);
+    }
+
+    #[test]
+    fn acceleration_in_g_or_mg_is_an_error() {
+        let g = 1.0 / 9.80665;
+        let err = read(&walk(3000, g, 1.0, None)).unwrap_err();
+        assert!(
+            err.to_string().contains("look like g: multiply by 9.80665"),
+            "{err}"
+        );
+        let err = read(&walk(3000, 1000.0 * g, 1.0, None)).unwrap_err();
+        assert!(err.to_string().contains("look like mg"), "{err}");
+        // A short file is judged at its end.
+        let err = read(&walk(200, g, 1.0, None)).unwrap_err();
+        assert!(err.to_string().contains("first 200 samples"), "{err}");
+    }
+
+    #[test]
+    fn angular_velocity_in_degrees_per_second_is_an_error() {
+        let err = read(&walk(3000, 1.0, 180.0 / std::f64::consts::PI, None)).unwrap_err();
+        assert!(err.to_string().contains("look like °/s"), "{err}");
+        // A few corrupt spikes in a rad/s file are not a unit error.
+        let mut text = walk(3000, 1.0, 1.0, None);
+        text += "30.00,9.81,0,0,500,0,0\n30.01,9.81,0,0,500,0,0\n";
+        assert_eq!(read(&text).unwrap().len(), 3002);
+    }
+
+    #[test]
+    fn magnetic_field_in_gauss_is_an_error() {
+        let err = read(&walk(3000, 1.0, 1.0, Some(0.01))).unwrap_err();
+        assert!(err.to_string().contains("look like gauss"), "{err}");
     }
 }

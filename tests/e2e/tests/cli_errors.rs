@@ -229,3 +229,51 @@ fn bundled_recording_is_the_import_of_the_bundled_csv() {
     assert_eq!(fresh.len(), 1246);
     assert_eq!(fresh, bundled);
 }
+
+/// The bundled walk with its columns scaled into another unit (the names still say SI).
+fn walk_in_other_units(dir: &std::path::Path, acc_scale: f64, gyr_scale: f64) -> String {
+    let text = std::fs::read_to_string(repo().join("recordings/lab-walk.imu.csv")).unwrap();
+    let mut lines = text.lines();
+    let mut out = format!("{}\n", lines.next().unwrap());
+    for line in lines {
+        let v: Vec<f64> = line.split(',').map(|x| x.parse().unwrap()).collect();
+        out += &format!(
+            "{},{},{},{},{},{},{}\n",
+            v[0],
+            v[1] * acc_scale,
+            v[2] * acc_scale,
+            v[3] * acc_scale,
+            v[4] * gyr_scale,
+            v[5] * gyr_scale,
+            v[6] * gyr_scale
+        );
+    }
+    let csv = dir.join(format!("walk-{acc_scale}-{gyr_scale}.imu.csv"));
+    std::fs::write(&csv, out).unwrap();
+    csv.to_string_lossy().into_owned()
+}
+
+/// A file in g or °/s under SI column names would give plausible but wrong gait numbers
+/// (in g the walk came out at 0.31 m/s): refused with the unit it looks like.
+#[test]
+fn csv_in_the_wrong_units_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let json = dir.path().join("gait.json");
+    let out = dir.path().join("walk.mcap");
+    for (acc_scale, gyr_scale, expected) in [
+        (1.0 / 9.80665, 1.0, "look like g: multiply by 9.80665"),
+        (1.0, 180.0 / std::f64::consts::PI, "look like °/s"),
+    ] {
+        let csv = walk_in_other_units(dir.path(), acc_scale, gyr_scale);
+        let analyze = gait(&["analyze", &csv, "--json", &json.to_string_lossy()]);
+        assert_clean_failure(&analyze, expected);
+        no_output(&json);
+        let import = gait(&["import", &csv, "-o", &out.to_string_lossy()]);
+        assert_clean_failure(&import, expected);
+        no_output(&out);
+    }
+    // The same file in SI units goes through.
+    let csv = walk_in_other_units(dir.path(), 1.0, 1.0);
+    let analyze = gait(&["analyze", &csv, "--json", &json.to_string_lossy()]);
+    assert!(analyze.status.success(), "{}", text(&analyze));
+}
