@@ -186,6 +186,8 @@ pub struct DetectorCounters {
     pub hops: u64,
     pub initial_contacts: u64,
     pub final_contacts: u64,
+    /// Peaks dropped as contacts for following the previous one by less than `min_step_s`.
+    pub too_close_contacts: u64,
     pub turns: u64,
 }
 
@@ -383,6 +385,16 @@ impl EventDetector {
             let j = (onset_from..=i)
                 .max_by(|&x, &y| rise[x].total_cmp(&rise[y]))
                 .unwrap_or(i);
+            // Each interval smooths with its own step period, so a peak at an interval's edge can
+            // be found again by the next one, or a shuffle's half-step pass: no step is shorter
+            // than the shortest step period.
+            if self
+                .last_ic
+                .is_some_and(|last| t[j] <= last.t_s + p.min_step_s)
+            {
+                self.counters.too_close_contacts += 1;
+                continue;
+            }
             let band = side_at(j);
             let side = if band > 0.0 {
                 Side::Right

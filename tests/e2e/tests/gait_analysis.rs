@@ -362,3 +362,29 @@ fn mobgap_lab_evaluation() {
     // Regression floor (not the target): the pooled IC F1 this version reached, 0.80.
     assert!(f1 >= 0.78, "IC F1 {f1}");
 }
+
+/// In a daily-activities trial (turns, shuffling) no two initial contacts are closer than the
+/// shortest step the detector allows (`min_step_s`, 0.3 s): before, each interval's own smoothing
+/// found a peak at an interval's edge again, 12 such pairs in the three Test11 trials (8 in this
+/// one, some 30 ms apart).
+#[test]
+fn no_contact_follows_another_by_less_than_a_step() {
+    let csv = repo().join("../shared/data/mobgap-lab/MS-001_Test11_Trial1.imu.csv");
+    if !csv.exists() {
+        eprintln!("SKIPPED: {} is absent", csv.display());
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let a = analyze_json(&[&csv.to_string_lossy(), "--axes", AXES], dir.path());
+    let min_step_s = a["parameters"]["detector"]["min_step_s"].as_f64().unwrap();
+    let ics = contacts(&a);
+    assert!(ics.len() > 100, "{} contacts", ics.len());
+    for w in ics.windows(2) {
+        assert!(
+            w[1] - w[0] > min_step_s,
+            "contacts at {} and {} s",
+            w[0],
+            w[1]
+        );
+    }
+}
