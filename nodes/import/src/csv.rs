@@ -108,10 +108,9 @@ impl UnitCheck {
             )));
         }
         // The Earth's field is 22–67 µT everywhere; 0.2–0.7 is the same field in gauss.
-        if mag.is_some_and(|m| m < 2.0) {
+        if let Some(m) = mag.filter(|&m| m < 2.0) {
             return Err(CsvError::Units(format!(
-                "the median magnetic field of the first {n} samples is {:.3}, not the Earth's 22–67 µT: the mag_*_ut columns look like gauss; multiply by 100",
-                mag.unwrap_or_default()
+                "the median magnetic field of the first {n} samples is {m:.3}, not the Earth's 22–67 µT: the mag_*_ut columns look like gauss; multiply by 100"
             )));
         }
         Ok(())

@@ -270,3 +270,28 @@ pub fn evaluation_json(command: &str, data: &str) -> Option<serde_json::Value> {
             .expect("valid JSON"),
     )
 }
+
+/// The bundled walk (`recordings/lab-walk.imu.csv`) with each row's accelerometer and gyroscope
+/// vectors passed through `f`, written to `path` (a tilted mounting, other units, …).
+pub fn lab_walk_csv_mapped(
+    path: &Path,
+    f: impl Fn([f64; 3], [f64; 3]) -> ([f64; 3], [f64; 3]),
+) -> PathBuf {
+    let text = std::fs::read_to_string(repo().join("recordings/lab-walk.imu.csv"))
+        .expect("the bundled walk");
+    let mut lines = text.lines();
+    let mut out = format!("{}\n", lines.next().expect("a header"));
+    for line in lines {
+        let v: Vec<f64> = line
+            .split(',')
+            .map(|x| x.parse().expect("a number"))
+            .collect();
+        let (acc, gyr) = f([v[1], v[2], v[3]], [v[4], v[5], v[6]]);
+        out += &format!(
+            "{},{},{},{},{},{},{}\n",
+            v[0], acc[0], acc[1], acc[2], gyr[0], gyr[1], gyr[2]
+        );
+    }
+    std::fs::write(path, out).expect("writing the CSV");
+    path.to_path_buf()
+}

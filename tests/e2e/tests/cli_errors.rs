@@ -232,25 +232,12 @@ fn bundled_recording_is_the_import_of_the_bundled_csv() {
 
 /// The bundled walk with its columns scaled into another unit (the names still say SI).
 fn walk_in_other_units(dir: &std::path::Path, acc_scale: f64, gyr_scale: f64) -> String {
-    let text = std::fs::read_to_string(repo().join("recordings/lab-walk.imu.csv")).unwrap();
-    let mut lines = text.lines();
-    let mut out = format!("{}\n", lines.next().unwrap());
-    for line in lines {
-        let v: Vec<f64> = line.split(',').map(|x| x.parse().unwrap()).collect();
-        out += &format!(
-            "{},{},{},{},{},{},{}\n",
-            v[0],
-            v[1] * acc_scale,
-            v[2] * acc_scale,
-            v[3] * acc_scale,
-            v[4] * gyr_scale,
-            v[5] * gyr_scale,
-            v[6] * gyr_scale
-        );
-    }
     let csv = dir.join(format!("walk-{acc_scale}-{gyr_scale}.imu.csv"));
-    std::fs::write(&csv, out).unwrap();
-    csv.to_string_lossy().into_owned()
+    lab_walk_csv_mapped(&csv, |acc, gyr| {
+        (acc.map(|a| a * acc_scale), gyr.map(|g| g * gyr_scale))
+    })
+    .to_string_lossy()
+    .into_owned()
 }
 
 /// A file in g or °/s under SI column names would give plausible but wrong gait numbers

@@ -189,7 +189,6 @@ fn the_json_and_csv_contract() {
 
 /// The lab walk's rows with the sensor turned by a fixed rotation (a tilted, turned mounting).
 fn rotated_csv(dir: &Path) -> std::path::PathBuf {
-    let text = std::fs::read_to_string(repo().join(WALK_CSV)).unwrap();
     // Rotation: 25° about x, then 40° about the new z (an arbitrary mounting).
     let (a, b) = (25f64.to_radians(), 40f64.to_radians());
     let rx = [
@@ -208,28 +207,9 @@ fn rotated_csv(dir: &Path) -> std::path::PathBuf {
             r[i][j] = (0..3).map(|k| rx[i][k] * rz[k][j]).sum();
         }
     }
-    let mut out = String::new();
-    for (n, line) in text.lines().enumerate() {
-        if n == 0 {
-            out.push_str(line);
-            out.push('\n');
-            continue;
-        }
-        let v: Vec<f64> = line.split(',').map(|x| x.parse().unwrap()).collect();
-        let rot = |x: &[f64]| -> Vec<f64> {
-            (0..3)
-                .map(|i| (0..3).map(|k| r[i][k] * x[k]).sum())
-                .collect()
-        };
-        let (acc, gyr) = (rot(&v[1..4]), rot(&v[4..7]));
-        out.push_str(&format!(
-            "{},{},{},{},{},{},{}\n",
-            v[0], acc[0], acc[1], acc[2], gyr[0], gyr[1], gyr[2]
-        ));
-    }
-    let path = dir.join("tilted.imu.csv");
-    std::fs::write(&path, out).unwrap();
-    path
+    let rot =
+        |x: [f64; 3]| -> [f64; 3] { std::array::from_fn(|i| (0..3).map(|k| r[i][k] * x[k]).sum()) };
+    lab_walk_csv_mapped(&dir.join("tilted.imu.csv"), |acc, gyr| (rot(acc), rot(gyr)))
 }
 
 #[test]
