@@ -168,7 +168,8 @@ pub fn to_json(a: &Analysis, input: &Path, config: &AnalysisConfig) -> serde_jso
         .iter()
         .filter(|s| bouts.contains(&s.bout))
         .map(|s| json!({"start_s": s.start_s, "end_s": s.end_s, "side": side(s.side), "duration_s": s.duration_s,
-            "length_m": num(s.length_m), "pelvis_excursion_m": num(s.excursion_m), "bout": s.bout,
+            "length_m": num(s.length_m), "pelvis_excursion_m": num(s.excursion_m),
+            "heading_change_deg": num(s.heading_change_deg), "bout": s.bout,
             "in_turn": a.turns.iter().any(|t| t.start_s < s.end_s && t.end_s > s.start_s)}))
         .collect();
     let strides: Vec<_> = a

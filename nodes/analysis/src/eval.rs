@@ -6,7 +6,8 @@
 //! (Mobilise-D's 0.5 s window centred on the reference), one to one, closest pairs first; only
 //! detections within a reference bout (±0.5 s) count, since the references annotate walking bouts
 //! only. A stride matches when its start and end contacts both match. A bout matches the
-//! reference bout it overlaps most.
+//! reference bout it overlaps most; the Mobilise-D figures also count only bouts whose overlap is
+//! at least 80 % of both (`WB_OVERLAP`), as its published full-pipeline results do.
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
@@ -18,6 +19,9 @@ use crate::analyze::{AnalyzeArgs, analyze_file, config};
 use crate::pipeline::Analysis;
 
 pub const TOLERANCE_S: f64 = 0.25;
+/// Mobilise-D's walking-bout matching (mobgap `categorize_intervals`, Kirk et al. 2024): a
+/// detected bout matches a reference bout when their overlap is ≥ 80 % of each.
+pub const WB_OVERLAP: f64 = 0.8;
 
 #[derive(clap::Args, Debug, Clone)]
 pub struct EvalArgs {
@@ -82,6 +86,7 @@ pub fn analysis_from_json(v: &serde_json::Value) -> anyhow::Result<Analysis> {
             duration_s: f(&s, "duration_s"),
             length_m: f(&s, "length_m"),
             excursion_m: f64::NAN,
+            heading_change_deg: f(&s, "heading_change_deg"),
         });
     }
     for s in list("strides") {
@@ -254,8 +259,14 @@ pub struct Score {
     pub in_bout_cadence_spm: Errors,
     pub in_bout_speed_mps: Errors,
     pub in_bout_stride_length_m: Errors,
+    /// Bouts matched as Mobilise-D matches them for its published full-pipeline figures: the
+    /// overlap is at least `WB_OVERLAP` of both the reference and the detected bout.
+    pub wb_cadence_spm: Errors,
+    pub wb_speed_mps: Errors,
+    pub wb_stride_length_m: Errors,
     pub bouts_reference: usize,
     pub bouts_matched: usize,
+    pub bouts_matched_wb: usize,
 }
 
 impl Score {
@@ -277,11 +288,15 @@ impl Score {
                 &mut self.in_bout_stride_length_m,
                 &o.in_bout_stride_length_m,
             ),
+            (&mut self.wb_cadence_spm, &o.wb_cadence_spm),
+            (&mut self.wb_speed_mps, &o.wb_speed_mps),
+            (&mut self.wb_stride_length_m, &o.wb_stride_length_m),
         ] {
             a.add(b);
         }
         self.bouts_reference += o.bouts_reference;
         self.bouts_matched += o.bouts_matched;
+        self.bouts_matched_wb += o.bouts_matched_wb;
     }
 }
 
@@ -446,7 +461,18 @@ fn score(a: &Analysis, bouts: &[RefBout]) -> Score {
             })
             .filter(|(_, overlap)| *overlap > 0.0)
             .max_by(|x, y| x.1.total_cmp(&y.1));
-        if let Some((o, _)) = best {
+        if let Some((o, overlap)) = best {
+            if overlap >= WB_OVERLAP * (r.end_s - r.start_s)
+                && overlap >= WB_OVERLAP * (o.end_s - o.start_s)
+            {
+                s.bouts_matched_wb += 1;
+                s.wb_cadence_spm
+                    .push(o.cadence_steps_per_min, r.cadence_steps_per_min);
+                s.wb_speed_mps
+                    .push(o.walking_speed_mps, r.walking_speed_mps);
+                s.wb_stride_length_m
+                    .push(o.stride_length_m.mean, r.avg_stride_length_m);
+            }
             s.bouts_matched += 1;
             s.bout_cadence_spm
                 .push(o.cadence_steps_per_min, r.cadence_steps_per_min);
@@ -648,6 +674,19 @@ pub fn format_table(results: &[TrialScore]) -> String {
             f(all.in_bout_speed_mps.bias(), 3),
             f(all.in_bout_stride_length_m.mae(), 3),
             f(all.in_bout_stride_length_m.bias(), 3)
+        );
+        let _ = writeln!(
+            s,
+            "  {system}: bouts matched as Mobilise-D's published figures match them (overlap ≥ {:.0} % of both bouts): {}/{}; cadence MAE {} steps/min (bias {}), walking speed MAE {} m/s (bias {}), stride length MAE {} m (bias {})",
+            100.0 * WB_OVERLAP,
+            all.bouts_matched_wb,
+            all.bouts_reference,
+            f(all.wb_cadence_spm.mae(), 1),
+            f(all.wb_cadence_spm.bias(), 1),
+            f(all.wb_speed_mps.mae(), 3),
+            f(all.wb_speed_mps.bias(), 3),
+            f(all.wb_stride_length_m.mae(), 3),
+            f(all.wb_stride_length_m.bias(), 3)
         );
         let _ = writeln!(
             s,

@@ -46,6 +46,7 @@ pub fn motion(e: &Estimate) -> (MotionSample, PelvisSample) {
         PelvisSample {
             t_s: e.t_s,
             vertical_acc_mps2: e.earth_acc.z,
+            yaw_rate_radps: yaw_rate,
             angles_deg: [roll.to_degrees(), pitch.to_degrees(), yaw.to_degrees()],
         },
     )

@@ -9,6 +9,9 @@
 //!   step (linear trends removed), the mean vertical velocity zero. This replaces the thesis's
 //!   0.4 Hz high-pass filters (whose phase lag and transients bias h on short walks) and needs no
 //!   samples beyond the step, so live and offline results are identical.
+//!   A turning step is shortened to the chord of its arc, sin(θ/2)/(θ/2) for a heading change θ
+//!   over the step (the yaw rate integrated): the pendulum measures the path, a step length is
+//!   the distance between the feet.
 //! - Strides: from a contact to the next contact of the same foot; stance = the foot's final
 //!   contact − its initial contact, swing = the next initial contact − the final contact, double
 //!   support = both feet on the ground (thesis eq. 3.19–3.22).
@@ -33,7 +36,9 @@ impl Default for EstimatorParams {
         EstimatorParams {
             // ≈ 0.6 × 1.66 m, a typical adult's sensor height (mobgap-lab: 0.96–1.08 m).
             leg_length_m: 1.0,
-            step_length_factor: 1.06,
+            // Fitted leave-one-participant-out on mobgap-lab's strides (1.10, 1.10, 1.12 with the
+            // third participant held out); Mobilise-D's own, from another cohort: 1.147.
+            step_length_factor: 1.10,
             min_bout_steps: 4,
             max_step_s: 1.5,
         }
@@ -44,6 +49,8 @@ impl Default for EstimatorParams {
 pub struct PelvisSample {
     pub t_s: f64,
     pub vertical_acc_mps2: f64,
+    /// Angular velocity about the earth's vertical, rad/s (positive = turning left).
+    pub yaw_rate_radps: f64,
     /// Obliquity, tilt, rotation (degrees).
     pub angles_deg: [f64; 3],
 }
@@ -59,6 +66,8 @@ pub struct Step {
     pub duration_s: f64,
     pub length_m: f64,
     pub excursion_m: f64,
+    /// Change of the pelvis's heading over the step (yaw rate integrated), degrees, left positive.
+    pub heading_change_deg: f64,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
@@ -231,9 +240,14 @@ impl ParameterEstimator {
             return out;
         }
         let excursion = excursion(&self.samples, a.t_s, b.t_s);
+        let heading = heading_change(&self.samples, a.t_s, b.t_s);
         let l = p.leg_length_m;
+        // The pendulum gives the distance travelled along the path; a turning step ends nearer
+        // its start: the chord of an arc turning by the heading change.
         let length = excursion
-            .map(|h| p.step_length_factor * 2.0 * (2.0 * l * h - h * h).max(0.0).sqrt())
+            .map(|h| {
+                p.step_length_factor * 2.0 * (2.0 * l * h - h * h).max(0.0).sqrt() * chord(heading)
+            })
             .unwrap_or(f64::NAN);
         self.step_index += 1;
         let step = Step {
@@ -245,6 +259,7 @@ impl ParameterEstimator {
             duration_s: duration,
             length_m: length,
             excursion_m: excursion.unwrap_or(f64::NAN),
+            heading_change_deg: heading.to_degrees(),
         };
         bout.steps.push(step);
         out.push(Output::Step(step));
@@ -445,6 +460,29 @@ fn interpolate(samples: &[&PelvisSample], values: &[f64], t: f64) -> f64 {
     values[i - 1] + w * (values[i] - values[i - 1])
 }
 
+/// Heading change (rad) between two times: the yaw rate integrated (trapezoids).
+pub fn heading_change(
+    samples: &std::collections::VecDeque<PelvisSample>,
+    from: f64,
+    to: f64,
+) -> f64 {
+    let mut angle = 0.0;
+    let mut prev: Option<&PelvisSample> = None;
+    for s in samples.iter().filter(|s| s.t_s >= from && s.t_s <= to) {
+        if let Some(p) = prev {
+            angle += 0.5 * (s.yaw_rate_radps + p.yaw_rate_radps) * (s.t_s - p.t_s);
+        }
+        prev = Some(s);
+    }
+    angle
+}
+
+/// Chord of a unit-length arc turning by `angle` (rad): sin(θ/2)/(θ/2), 1 when straight.
+pub fn chord(angle: f64) -> f64 {
+    let half = 0.5 * angle.abs().min(std::f64::consts::PI);
+    if half < 1e-6 { 1.0 } else { half.sin() / half }
+}
+
 /// Vertical excursion (peak to peak, m) of the pelvis between two contacts: the acceleration
 /// integrated twice over the step with its net velocity and height change removed.
 pub fn excursion(
@@ -495,6 +533,31 @@ mod tests {
     use super::*;
 
     #[test]
+    fn a_turning_step_is_the_chord_of_its_arc() {
+        // 90° over a step at a constant 1.5 rad/s: θ = π/2, chord = sin(π/4)/(π/4) = 0.9003.
+        let rate = 1.5;
+        let duration = std::f64::consts::FRAC_PI_2 / rate;
+        let samples: std::collections::VecDeque<PelvisSample> = (0..=100)
+            .map(|i| PelvisSample {
+                t_s: duration * i as f64 / 100.0,
+                vertical_acc_mps2: 0.0,
+                yaw_rate_radps: rate,
+                angles_deg: [0.0; 3],
+            })
+            .collect();
+        let theta = heading_change(&samples, 0.0, duration);
+        assert!(
+            (theta - std::f64::consts::FRAC_PI_2).abs() < 1e-9,
+            "{theta}"
+        );
+        assert!((chord(theta) - 0.900_316).abs() < 1e-6, "{}", chord(theta));
+        // Straight, either direction, and a full turn in place (bounded at half a turn).
+        assert_eq!(chord(0.0), 1.0);
+        assert_eq!(chord(-theta), chord(theta));
+        assert!((chord(2.0 * std::f64::consts::TAU) - 2.0 / std::f64::consts::PI).abs() < 1e-12);
+    }
+
+    #[test]
     fn excursion_of_a_sinusoidal_bounce() {
         // Pelvis height h/2·cos(2π t / T) over one step: acceleration −h/2·(2π/T)²·cos(…).
         let (h, period) = (0.04, 0.55);
@@ -505,6 +568,7 @@ mod tests {
                 PelvisSample {
                     t_s: t,
                     vertical_acc_mps2: -h / 2.0 * w * w * (w * t).cos() + 0.3,
+                    yaw_rate_radps: 0.0,
                     angles_deg: [0.0; 3],
                 }
             })

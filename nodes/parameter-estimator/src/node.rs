@@ -57,9 +57,13 @@ impl Wiring {
     fn sample(&mut self, m: &Orientation) {
         let ns = m.stamp_ns().unwrap_or(0);
         let t0 = *self.t0_ns.get_or_insert(ns);
+        let t_s = ns.saturating_sub(t0) as f64 * 1e-9;
+        // The same vertical acceleration and yaw rate the event detector reads.
+        let motion = gait_event_detector::node::motion_sample(m, t_s);
         self.core.push_sample(PelvisSample {
-            t_s: ns.saturating_sub(t0) as f64 * 1e-9,
-            vertical_acc_mps2: m.earth_acc_mps2.map_or(f64::NAN, |a| a.z),
+            t_s,
+            vertical_acc_mps2: motion.vertical_acc_mps2,
+            yaw_rate_radps: motion.yaw_rate_radps,
             angles_deg: [m.obliquity_deg, m.tilt_deg, m.rotation_deg],
         });
     }

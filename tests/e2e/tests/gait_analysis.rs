@@ -341,6 +341,30 @@ fn mobgap_lab_evaluation() {
     assert!(lr >= 0.80, "L/R accuracy {lr}");
     // Regression floor (not the target): the pooled IC F1 this version reached, 0.80.
     assert!(f1 >= 0.78, "IC F1 {f1}");
+
+    // The straight walks (Test5) against both references: Mobilise-D's published lab figures for
+    // cadence (3.3 steps/min) and stride length (0.10 m) per walking bout.
+    let pooled_mae = |system: &str, test: &str, key: &str| {
+        let errors: Vec<f64> = results
+            .as_array()
+            .unwrap()
+            .iter()
+            .filter(|r| r["system"] == system && r["trial"].as_str().unwrap().contains(test))
+            .flat_map(|r| r["score"][key]["errors"].as_array().unwrap().clone())
+            .map(|v| v.as_f64().unwrap().abs())
+            .collect();
+        assert!(!errors.is_empty(), "{system} {test} {key}");
+        errors.iter().sum::<f64>() / errors.len() as f64
+    };
+    for system in ["INDIP", "Stereophoto"] {
+        let cadence = pooled_mae(system, "_Test5_", "bout_cadence_spm");
+        let length = pooled_mae(system, "_Test5_", "bout_stride_length_m");
+        eprintln!(
+            "{system} Test5: cadence MAE {cadence:.2} steps/min, stride length {length:.3} m"
+        );
+        assert!(cadence <= 3.3, "{system} Test5 cadence MAE {cadence}");
+        assert!(length <= 0.10, "{system} Test5 stride length MAE {length}");
+    }
 }
 
 /// In a daily-activities trial (turns, shuffling) no two initial contacts are closer than the
