@@ -130,6 +130,7 @@ impl Wiring {
                         cadence_spm: 60.0 / s.duration_s,
                         bout_index: s.bout,
                         quality_flags: 0,
+                        heading_change_deg: s.heading_change_deg,
                     };
                     self.steps.put(&mut m).await?;
                 }

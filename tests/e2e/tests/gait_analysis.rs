@@ -6,7 +6,7 @@ use std::path::Path;
 
 use gait_e2e::*;
 use gait_schemas::Stamped;
-use gait_schemas::v1::{GaitEvent, GaitEventType, ImuCalibrated, Stride};
+use gait_schemas::v1::{GaitEvent, GaitEventType, ImuCalibrated, Step, Stride};
 use prost::Message;
 
 const WALK: &str = "recordings/lab-walk.mcap";
@@ -95,6 +95,30 @@ fn live_graph_gives_the_offline_analysis() {
         assert!((l.stride_length_m - o["length_m"].as_f64().unwrap()).abs() < 1e-9);
         assert!((l.stride_time_s - o["duration_s"].as_f64().unwrap()).abs() < 1e-6);
     }
+    // Steps too, with the heading change that shortens a turning step (the walk starts with a
+    // 32° turn).
+    let live_steps: Vec<Step> = on_topic(&messages, "gait/lb01/steps")
+        .iter()
+        .map(|m| Step::decode(m.data.as_slice()).unwrap())
+        .collect();
+    let offline_steps = offline["steps"].as_array().unwrap();
+    assert_eq!(live_steps.len(), offline_steps.len());
+    for (l, o) in live_steps.iter().zip(offline_steps) {
+        assert!((l.step_length_m - o["length_m"].as_f64().unwrap()).abs() < 1e-9);
+        let heading = o["heading_change_deg"].as_f64().unwrap();
+        assert!(
+            (l.heading_change_deg - heading).abs() < 1e-9,
+            "{l:?} vs {o}"
+        );
+    }
+    let turning = offline_steps
+        .iter()
+        .map(|o| o["heading_change_deg"].as_f64().unwrap().abs())
+        .fold(0.0, f64::max);
+    assert!(
+        turning > 10.0,
+        "largest heading change of a step {turning}°"
+    );
     assert_eq!(
         on_topic(&messages, "gait/lb01/bouts").len(),
         offline["bouts"].as_array().unwrap().len()
