@@ -186,8 +186,10 @@ impl ParameterEstimator {
 
     /// A pelvis sample (in time order).
     pub fn push_sample(&mut self, s: PelvisSample) {
+        // The event detector skips the same samples (a NaN yaw rate would make a NaN heading).
         if s.t_s.is_finite()
             && s.vertical_acc_mps2.is_finite()
+            && s.yaw_rate_radps.is_finite()
             && self.samples.back().is_none_or(|b| s.t_s > b.t_s)
         {
             self.samples.push_back(s);
@@ -390,11 +392,7 @@ impl ParameterEstimator {
             .collect();
         let mut cycles: Vec<[Vec<f64>; 3]> = Vec::new();
         for s in strides {
-            let within: Vec<&PelvisSample> = self
-                .samples
-                .iter()
-                .filter(|x| x.t_s >= s.start_s && x.t_s <= s.end_s)
-                .collect();
+            let within: Vec<&PelvisSample> = between(&self.samples, s.start_s, s.end_s).collect();
             if within.len() < 10 {
                 continue;
             }
@@ -460,6 +458,16 @@ fn interpolate(samples: &[&PelvisSample], values: &[f64], t: f64) -> f64 {
     values[i - 1] + w * (values[i] - values[i - 1])
 }
 
+/// The samples from `from` to `to` (inclusive) of a time-ordered buffer.
+fn between(
+    samples: &std::collections::VecDeque<PelvisSample>,
+    from: f64,
+    to: f64,
+) -> impl Iterator<Item = &PelvisSample> {
+    let first = samples.partition_point(|s| s.t_s < from);
+    samples.range(first..).take_while(move |s| s.t_s <= to)
+}
+
 /// Heading change (rad) between two times: the yaw rate integrated (trapezoids).
 pub fn heading_change(
     samples: &std::collections::VecDeque<PelvisSample>,
@@ -468,7 +476,7 @@ pub fn heading_change(
 ) -> f64 {
     let mut angle = 0.0;
     let mut prev: Option<&PelvisSample> = None;
-    for s in samples.iter().filter(|s| s.t_s >= from && s.t_s <= to) {
+    for s in between(samples, from, to) {
         if let Some(p) = prev {
             angle += 0.5 * (s.yaw_rate_radps + p.yaw_rate_radps) * (s.t_s - p.t_s);
         }
@@ -490,10 +498,7 @@ pub fn excursion(
     from: f64,
     to: f64,
 ) -> Option<f64> {
-    let within: Vec<&PelvisSample> = samples
-        .iter()
-        .filter(|s| s.t_s >= from && s.t_s <= to)
-        .collect();
+    let within: Vec<&PelvisSample> = between(samples, from, to).collect();
     if within.len() < 5 {
         return None;
     }
@@ -555,6 +560,37 @@ mod tests {
         assert_eq!(chord(0.0), 1.0);
         assert_eq!(chord(-theta), chord(theta));
         assert!((chord(2.0 * std::f64::consts::TAU) - 2.0 / std::f64::consts::PI).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_sample_without_a_yaw_rate_is_skipped_not_a_nan_step() {
+        let mut core = ParameterEstimator::new(EstimatorParams::default());
+        let w = 2.0 * std::f64::consts::PI / 0.55;
+        for i in 0..=110 {
+            let t = i as f64 / 100.0;
+            core.push_sample(PelvisSample {
+                t_s: t,
+                vertical_acc_mps2: -0.02 * w * w * (w * t).cos(),
+                yaw_rate_radps: if i == 30 { f64::NAN } else { 0.0 },
+                angles_deg: [0.0; 3],
+            });
+        }
+        let contact = |t_s: f64| GaitEvent {
+            t_s,
+            kind: EventKind::InitialContact,
+            side: Side::Left,
+            bout: 1,
+            index: 0,
+            step_period_s: 0.55,
+            decided_at_s: t_s,
+        };
+        assert!(core.push_event(contact(0.0)).is_empty());
+        let out = core.push_event(contact(0.55));
+        let [Output::Step(step)] = out.as_slice() else {
+            panic!("{out:?}")
+        };
+        assert_eq!(step.heading_change_deg, 0.0);
+        assert!(step.length_m.is_finite() && step.length_m > 0.3, "{step:?}");
     }
 
     #[test]
