@@ -205,6 +205,7 @@ pub fn to_json(a: &Analysis, input: &Path, config: &AnalysisConfig) -> serde_jso
         "input": input.file_name().map(|n| n.to_string_lossy().into_owned()),
         "software": {"name": "gait-lab", "version": env!("CARGO_PKG_VERSION")},
         "parameters": {"leg_length_m": config.parameters.leg_length_m, "step_length_factor": config.parameters.step_length_factor,
+            "step_length_exponent": config.parameters.step_length_exponent,
             "orientation": config.orientation.algorithm.name(), "detector": config.detector},
         "duration_s": a.duration_s,
         "events": events,

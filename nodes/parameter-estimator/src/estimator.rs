@@ -8,7 +8,10 @@
 //!   the constraints of periodic walking: no net velocity change and no net height change over a
 //!   step (linear trends removed), the mean vertical velocity zero. This replaces the thesis's
 //!   0.4 Hz high-pass filters (whose phase lag and transients bias h on short walks) and needs no
-//!   samples beyond the step, so live and offline results are identical.
+//!   samples beyond the step, so live and offline results are identical. The pendulum's length
+//!   is then raised to an exponent about its value at a 3 cm excursion, L₀·(L/L₀)^p: on
+//!   mobgap-lab the pendulum under-estimates long and over-estimates short steps (the ratio
+//!   reference/pendulum grows with h, r = 0.45 on straight strides).
 //!   A turning step is shortened to the chord of its arc, sin(θ/2)/(θ/2) for a heading change θ
 //!   over the step (the yaw rate integrated): the pendulum measures the path, a step length is
 //!   the distance between the feet.
@@ -25,6 +28,10 @@ pub struct EstimatorParams {
     pub leg_length_m: f64,
     /// Multiplier of the pendulum's step length (the model underestimates: thesis −24 %).
     pub step_length_factor: f64,
+    /// Exponent of the pendulum's step length relative to its value at a 3 cm excursion
+    /// (`REFERENCE_EXCURSION_M`): 1 is the plain pendulum; above 1, large excursions give longer
+    /// and small ones shorter steps than the pendulum does.
+    pub step_length_exponent: f64,
     /// Bouts with fewer steps are not reported.
     pub min_bout_steps: usize,
     /// A step longer than this (s) is not a step (a pause inside a bout).
@@ -36,9 +43,10 @@ impl Default for EstimatorParams {
         EstimatorParams {
             // ≈ 0.6 × 1.66 m, a typical adult's sensor height (mobgap-lab: 0.96–1.08 m).
             leg_length_m: 1.0,
-            // Fitted leave-one-participant-out on mobgap-lab's strides (1.10, 1.10, 1.12 with the
-            // third participant held out); Mobilise-D's own, from another cohort: 1.147.
-            step_length_factor: 1.10,
+            // K and the exponent fitted on mobgap-lab's strides (per-stride MAE, both references);
+            // leave-one-participant-out they come out at 1.10/1.30, 1.09/1.30, 1.08/1.40 (README).
+            step_length_factor: 1.09,
+            step_length_exponent: 1.3,
             min_bout_steps: 4,
             max_step_s: 1.5,
         }
@@ -243,13 +251,10 @@ impl ParameterEstimator {
         }
         let excursion = excursion(&self.samples, a.t_s, b.t_s);
         let heading = heading_change(&self.samples, a.t_s, b.t_s);
-        let l = p.leg_length_m;
         // The pendulum gives the distance travelled along the path; a turning step ends nearer
         // its start: the chord of an arc turning by the heading change.
         let length = excursion
-            .map(|h| {
-                p.step_length_factor * 2.0 * (2.0 * l * h - h * h).max(0.0).sqrt() * chord(heading)
-            })
+            .map(|h| step_length(&p, h, heading))
             .unwrap_or(f64::NAN);
         self.step_index += 1;
         let step = Step {
@@ -458,6 +463,23 @@ fn interpolate(samples: &[&PelvisSample], values: &[f64], t: f64) -> f64 {
     values[i - 1] + w * (values[i] - values[i - 1])
 }
 
+/// The excursion at which the exponent leaves the pendulum's step length unchanged (a typical
+/// adult's 3 cm: mobgap-lab's median step is 3.1 cm).
+pub const REFERENCE_EXCURSION_M: f64 = 0.03;
+
+/// The inverted pendulum's step length (Zijlstra & Hof 2003) for a pendulum of length `l` whose
+/// top rises and falls by `h`: 2·√(2lh − h²).
+pub fn pendulum_step(l: f64, h: f64) -> f64 {
+    2.0 * (2.0 * l * h - h * h).max(0.0).sqrt()
+}
+
+/// A step's length from the pelvis's excursion `h` (m) and heading change (rad) over it.
+pub fn step_length(p: &EstimatorParams, h: f64, heading: f64) -> f64 {
+    let pendulum = pendulum_step(p.leg_length_m, h);
+    let relative = pendulum / pendulum_step(p.leg_length_m, REFERENCE_EXCURSION_M);
+    p.step_length_factor * pendulum * relative.powf(p.step_length_exponent - 1.0) * chord(heading)
+}
+
 /// The samples from `from` to `to` (inclusive) of a time-ordered buffer.
 fn between(
     samples: &std::collections::VecDeque<PelvisSample>,
@@ -536,6 +558,26 @@ pub fn excursion(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_exponent_stretches_the_pendulum_about_a_3_cm_excursion() {
+        let p = EstimatorParams::default();
+        let plain = EstimatorParams {
+            step_length_exponent: 1.0,
+            ..p
+        };
+        // At the reference excursion every exponent gives K × the pendulum: 2·√(2·1·0.03 − 0.03²).
+        let at = |q: &EstimatorParams, h: f64| step_length(q, h, 0.0);
+        let pendulum_3cm = 2.0 * (0.06f64 - 0.0009).sqrt();
+        assert!((at(&p, 0.03) - p.step_length_factor * pendulum_3cm).abs() < 1e-12);
+        assert!((at(&plain, 0.03) - at(&p, 0.03)).abs() < 1e-12);
+        // Above it longer, below it shorter than the plain pendulum; zero stays zero.
+        assert!(at(&p, 0.05) > at(&plain, 0.05) && at(&p, 0.015) < at(&plain, 0.015));
+        assert_eq!(at(&p, 0.0), 0.0);
+        // A turning step is the same chord of it.
+        let turning = step_length(&p, 0.05, std::f64::consts::FRAC_PI_2);
+        assert!((turning / at(&p, 0.05) - 0.900_316).abs() < 1e-6);
+    }
 
     #[test]
     fn a_turning_step_is_the_chord_of_its_arc() {
