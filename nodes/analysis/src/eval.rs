@@ -462,24 +462,28 @@ fn score(a: &Analysis, bouts: &[RefBout]) -> Score {
             .filter(|(_, overlap)| *overlap > 0.0)
             .max_by(|x, y| x.1.total_cmp(&y.1));
         if let Some((o, overlap)) = best {
+            // The same three errors of a matched bout, for either matching rule.
+            let push = |[cadence, speed, length]: [&mut Errors; 3]| {
+                cadence.push(o.cadence_steps_per_min, r.cadence_steps_per_min);
+                speed.push(o.walking_speed_mps, r.walking_speed_mps);
+                length.push(o.stride_length_m.mean, r.avg_stride_length_m);
+            };
             if overlap >= WB_OVERLAP * (r.end_s - r.start_s)
                 && overlap >= WB_OVERLAP * (o.end_s - o.start_s)
             {
                 s.bouts_matched_wb += 1;
-                s.wb_cadence_spm
-                    .push(o.cadence_steps_per_min, r.cadence_steps_per_min);
-                s.wb_speed_mps
-                    .push(o.walking_speed_mps, r.walking_speed_mps);
-                s.wb_stride_length_m
-                    .push(o.stride_length_m.mean, r.avg_stride_length_m);
+                push([
+                    &mut s.wb_cadence_spm,
+                    &mut s.wb_speed_mps,
+                    &mut s.wb_stride_length_m,
+                ]);
             }
             s.bouts_matched += 1;
-            s.bout_cadence_spm
-                .push(o.cadence_steps_per_min, r.cadence_steps_per_min);
-            s.bout_speed_mps
-                .push(o.walking_speed_mps, r.walking_speed_mps);
-            s.bout_stride_length_m
-                .push(o.stride_length_m.mean, r.avg_stride_length_m);
+            push([
+                &mut s.bout_cadence_spm,
+                &mut s.bout_speed_mps,
+                &mut s.bout_stride_length_m,
+            ]);
         }
     }
     s
