@@ -31,6 +31,10 @@ pub struct EvalArgs {
     /// Sensor axes of the recordings [default: the mobgap convention]
     #[arg(long, default_value = "x=up,y=right,z=forward")]
     pub axes: AxisMap,
+    /// Ignore --axes: the vertical from gravity and forward from the walking, as for a sensor
+    /// mounted in an unknown orientation
+    #[arg(long, conflicts_with = "axes")]
+    pub infer_axes: bool,
     /// Step-length multiplier (default: the analysis default)
     #[arg(long)]
     pub step_factor: Option<f64>,
@@ -531,9 +535,10 @@ fn evaluate_trial(reference: &Path, args: &EvalArgs) -> anyhow::Result<Vec<Trial
     let leg = json["participant"]["sensor_height_m"]
         .as_f64()
         .unwrap_or(0.9);
+    let axes = (!args.infer_axes).then_some(args.axes);
     let mut analyze = AnalyzeArgs {
         input: imu.clone(),
-        axes: Some(args.axes),
+        axes,
         leg_length: Some(leg),
         height: None,
         step_factor: gait_parameter_estimator::EstimatorParams::default().step_length_factor,
@@ -553,7 +558,7 @@ fn evaluate_trial(reference: &Path, args: &EvalArgs) -> anyhow::Result<Vec<Trial
             .with_context(|| format!("{} is not JSON", path.display()))?;
             analysis_from_json(&v).with_context(|| path.display().to_string())?
         }
-        None => analyze_file(&imu, Some(&args.axes), None, &config(&analyze)?)?,
+        None => analyze_file(&imu, axes.as_ref(), None, &config(&analyze)?)?,
     };
     let mut out = Vec::new();
     for system in ["INDIP", "Stereophoto"] {

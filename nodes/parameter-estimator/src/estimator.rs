@@ -317,10 +317,15 @@ impl ParameterEstimator {
     }
 
     fn close(&mut self, b: OpenBout) -> Vec<Output> {
+        let (Some(first_step), Some(last_step)) = (b.steps.first(), b.steps.last()) else {
+            return Vec::new();
+        };
         if b.steps.len() < self.p.min_bout_steps {
             return Vec::new();
         }
-        let (start, end) = (b.contacts[0].t_s, b.contacts[b.contacts.len() - 1].t_s);
+        // The bout spans its steps: a contact that begins no step (one that follows a pause
+        // longer than a step) is not walking.
+        let (start, end) = (first_step.start_s, last_step.end_s);
         // Steady state: without the bout's first and last step (gait initiation and termination).
         let steady: Vec<&Step> = if b.steps.len() >= 4 {
             b.steps[1..b.steps.len() - 1].iter().collect()
@@ -393,7 +398,7 @@ impl ParameterEstimator {
         let strides: Vec<&Stride> = b
             .strides
             .iter()
-            .filter(|s| s.start_s > b.contacts[0].t_s)
+            .filter(|s| b.steps.first().is_some_and(|f| s.start_s > f.start_s))
             .collect();
         let mut cycles: Vec<[Vec<f64>; 3]> = Vec::new();
         for s in strides {
@@ -633,6 +638,55 @@ mod tests {
         };
         assert_eq!(step.heading_change_deg, 0.0);
         assert!(step.length_m.is_finite() && step.length_m > 0.3, "{step:?}");
+    }
+
+    #[test]
+    fn a_bout_spans_its_steps_not_a_contact_before_a_pause() {
+        let mut core = ParameterEstimator::new(EstimatorParams::default());
+        let w = 2.0 * std::f64::consts::PI / 0.55;
+        for i in 0..=800 {
+            let t = i as f64 / 100.0;
+            core.push_sample(PelvisSample {
+                t_s: t,
+                vertical_acc_mps2: -0.02 * w * w * (w * t).cos(),
+                yaw_rate_radps: 0.0,
+                angles_deg: [0.0; 3],
+            });
+        }
+        let contact = |t_s: f64, side: Side| GaitEvent {
+            t_s,
+            kind: EventKind::InitialContact,
+            side,
+            bout: 1,
+            index: 0,
+            step_period_s: 0.55,
+            decided_at_s: t_s,
+        };
+        // A contact, 2.2 s of standing (longer than a step), then eight steps of 0.55 s.
+        let mut out = core.push_event(contact(1.0, Side::Right));
+        for k in 0..9 {
+            let side = if k % 2 == 0 { Side::Left } else { Side::Right };
+            out.extend(core.push_event(contact(3.2 + 0.55 * k as f64, side)));
+        }
+        out.extend(core.finish());
+        let bouts: Vec<&Bout> = out
+            .iter()
+            .filter_map(|o| match o {
+                Output::Bout(b) => Some(b),
+                _ => None,
+            })
+            .collect();
+        let [bout] = bouts.as_slice() else {
+            panic!("{bouts:?}")
+        };
+        assert_eq!(bout.n_steps, 8);
+        assert!((bout.start_s - 3.2).abs() < 1e-9, "{}", bout.start_s);
+        assert!(
+            (bout.end_s - (3.2 + 8.0 * 0.55)).abs() < 1e-9,
+            "{}",
+            bout.end_s
+        );
+        assert!((bout.cadence_steps_per_min - 60.0 / 0.55).abs() < 1e-6);
     }
 
     #[test]

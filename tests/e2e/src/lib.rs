@@ -23,7 +23,7 @@ pub fn bin(name: &str) -> PathBuf {
     let path = dir.join(name);
     assert!(
         path.is_file(),
-        "{} is missing: the end-to-end tests run the real executables; build them first with `cargo build --bins`",
+        "{} is missing: the end-to-end tests run the real executables; build them first with `cargo build --workspace --bins --tests`",
         path.display()
     );
     path
@@ -277,8 +277,18 @@ pub fn lab_walk_csv_mapped(
     path: &Path,
     f: impl Fn([f64; 3], [f64; 3]) -> ([f64; 3], [f64; 3]),
 ) -> PathBuf {
-    let text = std::fs::read_to_string(repo().join("recordings/lab-walk.imu.csv"))
-        .expect("the bundled walk");
+    csv_mapped(&repo().join("recordings/lab-walk.imu.csv"), path, f)
+}
+
+/// An IMU CSV (`t_s`, 3 accelerometer, 3 gyroscope columns) with each row's vectors passed
+/// through `f`, written to `path`.
+pub fn csv_mapped(
+    source: &Path,
+    path: &Path,
+    f: impl Fn([f64; 3], [f64; 3]) -> ([f64; 3], [f64; 3]),
+) -> PathBuf {
+    let text = std::fs::read_to_string(source)
+        .unwrap_or_else(|e| panic!("cannot read {}: {e}", source.display()));
     let mut lines = text.lines();
     let mut out = format!("{}\n", lines.next().expect("a header"));
     for line in lines {

@@ -211,10 +211,9 @@ fn the_json_and_csv_contract() {
     }
 }
 
-/// The lab walk's rows with the sensor turned by a fixed rotation (a tilted, turned mounting).
-fn rotated_csv(dir: &Path) -> std::path::PathBuf {
-    // Rotation: 25° about x, then 40° about the new z (an arbitrary mounting).
-    let (a, b) = (25f64.to_radians(), 40f64.to_radians());
+/// A fixed sensor rotation: `a` degrees about x, then `b` degrees about the new z.
+fn mounting(a: f64, b: f64) -> impl Fn([f64; 3], [f64; 3]) -> ([f64; 3], [f64; 3]) {
+    let (a, b) = (a.to_radians(), b.to_radians());
     let rx = [
         [1.0, 0.0, 0.0],
         [0.0, a.cos(), -a.sin()],
@@ -231,9 +230,15 @@ fn rotated_csv(dir: &Path) -> std::path::PathBuf {
             r[i][j] = (0..3).map(|k| rx[i][k] * rz[k][j]).sum();
         }
     }
-    let rot =
-        |x: [f64; 3]| -> [f64; 3] { std::array::from_fn(|i| (0..3).map(|k| r[i][k] * x[k]).sum()) };
-    lab_walk_csv_mapped(&dir.join("tilted.imu.csv"), |acc, gyr| (rot(acc), rot(gyr)))
+    let rot = move |x: [f64; 3]| -> [f64; 3] {
+        std::array::from_fn(|i| (0..3).map(|k| r[i][k] * x[k]).sum())
+    };
+    move |acc, gyr| (rot(acc), rot(gyr))
+}
+
+/// The lab walk's rows with the sensor turned by a fixed rotation (a tilted, turned mounting).
+fn rotated_csv(dir: &Path) -> std::path::PathBuf {
+    lab_walk_csv_mapped(&dir.join("tilted.imu.csv"), mounting(25.0, 40.0))
 }
 
 #[test]
@@ -414,5 +419,55 @@ fn no_contact_follows_another_by_less_than_a_step() {
             w[0],
             w[1]
         );
+    }
+}
+
+/// A daily-activities trial (3.8 min, turns, an MS patient's shuffling) from a sensor worn turned
+/// 130° about the body's vertical and tilted 30°, analysed without `--axes`: the same contacts,
+/// sides and stride lengths as with the axes given (the vertical from gravity, forward from the
+/// walking; measured: equal to 1e-13). `gait analyze-eval --infer-axes` scores a whole folder that
+/// way.
+#[test]
+fn a_turned_and_tilted_sensor_in_daily_activities_gives_the_same_analysis() {
+    let csv = repo().join("../shared/data/mobgap-lab/MS-001_Test11_Trial1.imu.csv");
+    if !csv.exists() {
+        eprintln!("SKIPPED: {} is absent", csv.display());
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let reference = analyze_json(&[&csv.to_string_lossy(), "--axes", AXES], dir.path());
+    // mobgap's x is up: 130° about x turns the sensor about the vertical, 30° about z tilts it.
+    let turned = csv_mapped(
+        &csv,
+        &dir.path().join("turned.imu.csv"),
+        mounting(130.0, 30.0),
+    );
+    let turned = analyze_json(&[&turned.to_string_lossy()], dir.path());
+    let (a, b) = (contacts(&reference), contacts(&turned));
+    assert!(a.len() > 100, "{} contacts", a.len());
+    assert_eq!(a.len(), b.len(), "{a:?}\n{b:?}");
+    for (x, y) in a.iter().zip(&b) {
+        assert!((x - y).abs() <= 1e-6, "{x} vs {y}");
+    }
+    let column = |j: &serde_json::Value, table: &str, key: &str| -> Vec<serde_json::Value> {
+        j[table]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|e| e[key].clone())
+            .collect()
+    };
+    assert_eq!(
+        column(&reference, "events", "side"),
+        column(&turned, "events", "side")
+    );
+    let (la, lb) = (
+        column(&reference, "strides", "length_m"),
+        column(&turned, "strides", "length_m"),
+    );
+    assert_eq!(la.len(), lb.len());
+    for (x, y) in la.iter().zip(&lb) {
+        let (x, y) = (x.as_f64().unwrap(), y.as_f64().unwrap());
+        assert!((x - y).abs() <= 1e-6, "stride length {x} vs {y} m");
     }
 }
