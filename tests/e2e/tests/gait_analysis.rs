@@ -365,9 +365,10 @@ fn mobgap_lab_evaluation() {
     let timing_ms = 1000.0 * abs_err.iter().sum::<f64>() / abs_err.len() as f64;
     let lr = lr_ok / lr_n;
     eprintln!("INDIP pooled: IC F1 {f1:.3}, timing {timing_ms:.0} ms, L/R {lr:.3}");
-    // Mobilise-D's published figures in the lab: IC timing ≈ 55 ms, L/R accuracy 0.80 (McCamley).
+    // Mobilise-D's published figures in the lab: IC timing ≈ 55 ms, L/R accuracy 0.80 (McCamley),
+    // 0.87 (Ben Mansour, the best; ours 0.87 since the side is taken against the neighbouring steps).
     assert!(timing_ms <= 55.0, "IC timing {timing_ms} ms");
-    assert!(lr >= 0.80, "L/R accuracy {lr}");
+    assert!(lr >= 0.865, "L/R accuracy {lr}");
     // Regression floor (not the target): the pooled IC F1 this version reached, 0.80.
     assert!(f1 >= 0.78, "IC F1 {f1}");
 
