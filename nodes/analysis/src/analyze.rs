@@ -194,7 +194,7 @@ pub fn to_json(a: &Analysis, input: &Path, config: &AnalysisConfig) -> serde_jso
                 "step_time_asymmetry_percent": num(b.step_time_asymmetry_percent),
                 "step_length_asymmetry_percent": num(b.step_length_asymmetry_percent),
                 "turns": a.turns.iter().filter(|t| t.end_s >= b.start_s && t.start_s <= b.end_s).count(),
-                "pelvis_cycle": b.pelvis.iter().map(|c| json!({"angle": c.angle, "cycles": c.cycles,
+                "pelvis_cycle": b.pelvis.iter().map(|c| json!({"angle": c.angle, "side": c.side, "cycles": c.cycles,
                     "mean_deg": c.mean_deg.iter().map(|v| num(*v)).collect::<Vec<_>>(),
                     "sd_deg": c.sd_deg.iter().map(|v| num(*v)).collect::<Vec<_>>()})).collect::<Vec<_>>()})
         })

@@ -223,44 +223,68 @@ fn cycle_plot(bout: &Value) -> anyhow::Result<Option<String>> {
     {
         return Ok(None);
     }
-    let series: Vec<(String, Vec<f64>, Vec<f64>, u64)> = curves
-        .iter()
-        .map(|c| {
-            let v = |k: &str| {
-                c[k].as_array()
-                    .map(|a| a.iter().map(|x| x.as_f64().unwrap_or(f64::NAN)).collect())
-                    .unwrap_or_default()
-            };
-            (
-                c["angle"].as_str().unwrap_or("").to_owned(),
-                v("mean_deg"),
-                v("sd_deg"),
-                c["cycles"].as_u64().unwrap_or(0),
-            )
-        })
-        .collect();
+    struct Series {
+        side: String,
+        mean: Vec<f64>,
+        sd: Vec<f64>,
+        cycles: u64,
+    }
+    // One panel per angle, each foot's cycle in it (clinical colours: left red, right green).
+    let mut panels_of: Vec<(String, Vec<Series>)> = Vec::new();
+    for c in curves {
+        let v = |k: &str| {
+            c[k].as_array()
+                .map(|a| a.iter().map(|x| x.as_f64().unwrap_or(f64::NAN)).collect())
+                .unwrap_or_default()
+        };
+        let series = Series {
+            side: c["side"].as_str().unwrap_or("").to_owned(),
+            mean: v("mean_deg"),
+            sd: v("sd_deg"),
+            cycles: c["cycles"].as_u64().unwrap_or(0),
+        };
+        let angle = c["angle"].as_str().unwrap_or("").to_owned();
+        match panels_of.iter_mut().find(|(a, _)| *a == angle) {
+            Some((_, list)) => list.push(series),
+            None => panels_of.push((angle, vec![series])),
+        }
+    }
+    let colour = |side: &str| match side {
+        "left" => RGBColor(214, 39, 40),
+        "right" => RGBColor(44, 160, 44),
+        _ => RGBColor(31, 119, 180),
+    };
     svg(1000, 300, |root| {
-        let panels = root.split_evenly((1, series.len().max(1)));
-        for (panel, (name, mean, sd, cycles)) in panels.iter().zip(&series) {
+        let panels = root.split_evenly((1, panels_of.len().max(1)));
+        for (panel, (name, list)) in panels.iter().zip(&panels_of) {
             let finite = |x: &f64| x.is_finite();
-            let lo = mean
-                .iter()
-                .zip(sd)
-                .map(|(m, s)| m - s)
-                .filter(finite)
-                .fold(f64::MAX, f64::min);
-            let hi = mean
-                .iter()
-                .zip(sd)
-                .map(|(m, s)| m + s)
-                .filter(finite)
-                .fold(f64::MIN, f64::max);
+            let bounds = |f: &dyn Fn(f64, f64) -> f64| {
+                list.iter()
+                    .flat_map(|s| s.mean.iter().zip(&s.sd).map(|(m, d)| f(*m, *d)))
+                    .filter(finite)
+                    .collect::<Vec<f64>>()
+            };
+            let lo = bounds(&|m, d| m - d).into_iter().fold(f64::MAX, f64::min);
+            let hi = bounds(&|m, d| m + d).into_iter().fold(f64::MIN, f64::max);
             if lo >= hi {
                 continue;
             }
             let pad = 0.1 * (hi - lo) + 0.5;
+            let counts: Vec<String> = list
+                .iter()
+                .map(|s| {
+                    format!(
+                        "{} {}",
+                        s.side.chars().next().unwrap_or('?').to_uppercase(),
+                        s.cycles
+                    )
+                })
+                .collect();
             let mut chart = ChartBuilder::on(panel)
-                .caption(format!("{name} ({cycles} cycles)"), ("sans-serif", 15))
+                .caption(
+                    format!("{name} (cycles {})", counts.join(", ")),
+                    ("sans-serif", 15),
+                )
                 .margin(8)
                 .x_label_area_size(30)
                 .y_label_area_size(40)
@@ -268,30 +292,33 @@ fn cycle_plot(bout: &Value) -> anyhow::Result<Option<String>> {
                 .context("plot")?;
             chart
                 .configure_mesh()
-                .x_desc("% gait cycle")
+                .x_desc("% gait cycle of each foot")
                 .y_desc("deg")
                 .draw()
                 .context("plot")?;
-            let band: Vec<(f64, f64)> = (0..mean.len())
-                .map(|i| (i as f64, mean[i] + sd[i]))
-                .chain((0..mean.len()).rev().map(|i| (i as f64, mean[i] - sd[i])))
-                .filter(|p| p.1.is_finite())
-                .collect();
-            chart
-                .draw_series(std::iter::once(Polygon::new(
-                    band,
-                    RGBColor(31, 119, 180).mix(0.2).filled(),
-                )))
-                .context("plot")?;
-            chart
-                .draw_series(LineSeries::new(
-                    mean.iter()
-                        .enumerate()
-                        .filter(|(_, m)| m.is_finite())
-                        .map(|(i, m)| (i as f64, *m)),
-                    RGBColor(31, 119, 180).stroke_width(2),
-                ))
-                .context("plot")?;
+            for s in list.iter().filter(|s| s.cycles > 0) {
+                let (mean, sd) = (&s.mean, &s.sd);
+                let band: Vec<(f64, f64)> = (0..mean.len())
+                    .map(|i| (i as f64, mean[i] + sd[i]))
+                    .chain((0..mean.len()).rev().map(|i| (i as f64, mean[i] - sd[i])))
+                    .filter(|p| p.1.is_finite())
+                    .collect();
+                chart
+                    .draw_series(std::iter::once(Polygon::new(
+                        band,
+                        colour(&s.side).mix(0.15).filled(),
+                    )))
+                    .context("plot")?;
+                chart
+                    .draw_series(LineSeries::new(
+                        mean.iter()
+                            .enumerate()
+                            .filter(|(_, m)| m.is_finite())
+                            .map(|(i, m)| (i as f64, *m)),
+                        colour(&s.side).stroke_width(2),
+                    ))
+                    .context("plot")?;
+            }
         }
         Ok(())
     })
@@ -506,7 +533,7 @@ section{{margin-top:22px}}svg{{max-width:100%;height:auto}}</style></head><body>
     {
         let _ = write!(
             h,
-            "<section><h2>Pelvis angles over the gait cycle</h2>{svg}<p class=\"src\">Mean ± SD across the strides of the longest bout, from its second contact; 0 % and 100 % are initial contacts of the same foot. Obliquity > 0: right side down; tilt > 0: anterior; rotation relative to the stride's mean heading, > 0 to the left. Needs the body axes (<code>--axes</code>).</p></section>"
+            "<section><h2>Pelvis angles over the gait cycle</h2>{svg}<p class=\"src\">Mean ± SD across the strides of the longest bout, from its second contact, each foot's cycles apart (left red, right green); 0 % and 100 % are initial contacts of that foot. Obliquity > 0: right side down; tilt > 0: anterior; rotation relative to the stride's mean heading, > 0 to the left. Needs the body axes (<code>--axes</code>).</p></section>"
         );
     }
     if let Some(svg) = per_step_plot(a)? {

@@ -124,6 +124,8 @@ impl Stat {
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct Curve {
     pub angle: &'static str,
+    /// The foot whose initial contact starts the cycle (0 % and 100 %).
+    pub side: Side,
     pub mean_deg: Vec<f64>,
     pub sd_deg: Vec<f64>,
     pub cycles: usize,
@@ -390,16 +392,28 @@ impl ParameterEstimator {
         })]
     }
 
-    /// Pelvis angles over the normalised gait cycle: strides from the 2nd contact of the bout
-    /// (the first is a start-up step), each resampled to 0..100 %; rotation relative to the
-    /// stride's mean heading.
+    /// Pelvis angles over the normalised gait cycle of each foot: its strides from the 2nd
+    /// contact of the bout (the first is a start-up step), each resampled to 0..100 %; rotation
+    /// relative to the stride's mean heading. Left and right cycles are averaged apart:
+    /// obliquity and rotation are mirror images in the two feet's cycles, so one mean of both
+    /// would cancel them.
     fn curves(&self, b: &OpenBout) -> Vec<Curve> {
+        [Side::Left, Side::Right]
+            .into_iter()
+            .flat_map(|side| {
+                let strides: Vec<&Stride> = b
+                    .strides
+                    .iter()
+                    .filter(|s| s.side == side)
+                    .filter(|s| b.steps.first().is_some_and(|f| s.start_s > f.start_s))
+                    .collect();
+                self.side_curves(side, &strides)
+            })
+            .collect()
+    }
+
+    fn side_curves(&self, side: Side, strides: &[&Stride]) -> Vec<Curve> {
         let names = ["obliquity", "tilt", "rotation"];
-        let strides: Vec<&Stride> = b
-            .strides
-            .iter()
-            .filter(|s| b.steps.first().is_some_and(|f| s.start_s > f.start_s))
-            .collect();
         let mut cycles: Vec<[Vec<f64>; 3]> = Vec::new();
         for s in strides {
             let within: Vec<&PelvisSample> = between(&self.samples, s.start_s, s.end_s).collect();
@@ -446,6 +460,7 @@ impl ParameterEstimator {
                     .unzip();
                 Curve {
                     angle: names[k],
+                    side,
                     mean_deg: mean,
                     sd_deg: sd,
                     cycles: cycles.len(),

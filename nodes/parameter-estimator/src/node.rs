@@ -203,6 +203,7 @@ impl Wiring {
                                 mean_deg: c.mean_deg.clone(),
                                 sd_deg: c.sd_deg.clone(),
                                 cycles: c.cycles as u32,
+                                side: side_message(c.side) as i32,
                             })
                             .collect(),
                         parameters: [

@@ -202,9 +202,40 @@ fn the_json_and_csv_contract() {
     let cadence = bouts[0]["cadence_steps_per_min"].as_f64().unwrap();
     assert!((80.0..120.0).contains(&cadence), "{cadence}");
     assert!(a["summary"]["n_steps"].as_u64().unwrap() >= 8);
+    // Each foot's gait cycle apart: obliquity and rotation are mirror images in the two (the
+    // pelvis drops and turns toward the swinging side), so one mean of both cancelled them.
     let curves = bouts[0]["pelvis_cycle"].as_array().unwrap();
-    assert_eq!(curves.len(), 3);
-    assert_eq!(curves[0]["mean_deg"].as_array().unwrap().len(), 101);
+    assert_eq!(curves.len(), 6);
+    let curve = |side: &str, angle: &str| -> Vec<f64> {
+        let c = curves
+            .iter()
+            .find(|c| c["side"] == side && c["angle"] == angle)
+            .unwrap_or_else(|| panic!("no {side} {angle} curve"));
+        assert!(c["cycles"].as_u64().unwrap() >= 3, "{c}");
+        let mean: Vec<f64> = c["mean_deg"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|v| v.as_f64().unwrap())
+            .collect();
+        assert_eq!(mean.len(), 101);
+        mean
+    };
+    for angle in ["obliquity", "rotation"] {
+        let (l, r) = (curve("left", angle), curve("right", angle));
+        let mean = |x: &[f64]| x.iter().sum::<f64>() / x.len() as f64;
+        let (ml, mr) = (mean(&l), mean(&r));
+        let cov: f64 = l.iter().zip(&r).map(|(a, b)| (a - ml) * (b - mr)).sum();
+        let var = |x: &[f64], m: f64| x.iter().map(|a| (a - m) * (a - m)).sum::<f64>();
+        let corr = cov / (var(&l, ml) * var(&r, mr)).sqrt();
+        // Measured on this walk: −0.95 and −0.94.
+        assert!(
+            corr < -0.8,
+            "{angle}: left and right cycles correlate {corr}"
+        );
+    }
+    let _ = curve("left", "tilt");
+    let _ = curve("right", "tilt");
     for name in ["events.csv", "steps.csv", "strides.csv", "bouts.csv"] {
         let text = std::fs::read_to_string(csv_dir.join(name)).unwrap();
         assert!(text.lines().count() >= 2, "{name}");
