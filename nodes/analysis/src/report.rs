@@ -533,7 +533,7 @@ section{{margin-top:22px}}svg{{max-width:100%;height:auto}}</style></head><body>
     {
         let _ = write!(
             h,
-            "<section><h2>Pelvis angles over the gait cycle</h2>{svg}<p class=\"src\">Mean ± SD across the strides of the longest bout, from its second contact, each foot's cycles apart (left red, right green); 0 % and 100 % are initial contacts of that foot. Obliquity > 0: right side down; tilt > 0: anterior; rotation relative to the stride's mean heading, > 0 to the left. Needs the body axes (<code>--axes</code>).</p></section>"
+            "<section><h2>Pelvis angles over the gait cycle</h2>{svg}<p class=\"src\">Mean ± SD across the strides of the longest bout, from its second contact, each foot's cycles apart (left red, right green); 0 % and 100 % are initial contacts of that foot. Obliquity > 0: right side down; tilt > 0: anterior; rotation about the stride's own heading (the walk's turning removed), > 0 to the left. Needs the body axes (<code>--axes</code>).</p></section>"
         );
     }
     if let Some(svg) = per_step_plot(a)? {

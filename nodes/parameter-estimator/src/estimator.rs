@@ -394,7 +394,7 @@ impl ParameterEstimator {
 
     /// Pelvis angles over the normalised gait cycle of each foot: its strides from the 2nd
     /// contact of the bout (the first is a start-up step), each resampled to 0..100 %; rotation
-    /// relative to the stride's mean heading. Left and right cycles are averaged apart:
+    /// relative to the stride's heading (its turning removed). Left and right cycles are averaged apart:
     /// obliquity and rotation are mirror images in the two feet's cycles, so one mean of both
     /// would cancel them.
     fn curves(&self, b: &OpenBout) -> Vec<Curve> {
@@ -436,17 +436,25 @@ impl ParameterEstimator {
                     }
                     values.push(v);
                 }
-                let offset = if k == 2 {
-                    values.iter().sum::<f64>() / values.len() as f64
-                } else {
-                    0.0
-                };
                 *curve = (0..=100)
                     .map(|pct| {
                         let t = s.start_s + (s.end_s - s.start_s) * pct as f64 / 100.0;
-                        interpolate(&within, &values, t) - offset
+                        interpolate(&within, &values, t)
                     })
                     .collect();
+                if k == 2 {
+                    // Rotation about the stride's own heading: a cycle ends where it began, so
+                    // the line from 0 % to 100 % is the walk turning (a curve, a turn), not the
+                    // pelvis rotating; without it, then about the mean.
+                    let (first, last) = (curve[0], curve[100]);
+                    for (i, v) in curve.iter_mut().enumerate() {
+                        *v -= first + (last - first) * i as f64 / 100.0;
+                    }
+                    let mean = curve.iter().sum::<f64>() / curve.len() as f64;
+                    for v in curve.iter_mut() {
+                        *v -= mean;
+                    }
+                }
             }
             cycles.push(curves);
         }
@@ -702,6 +710,60 @@ mod tests {
             bout.end_s
         );
         assert!((bout.cadence_steps_per_min - 60.0 / 0.55).abs() < 1e-6);
+    }
+
+    #[test]
+    fn pelvis_rotation_is_about_the_strides_heading_in_a_curve() {
+        // Walking a curve (heading +30°/s) with the pelvis rotating ±4° at the stride period.
+        let (step, amplitude) = (0.55, 4.0);
+        let stride = 2.0 * step;
+        let rotation = |t: f64| amplitude * (2.0 * std::f64::consts::PI * t / stride).sin();
+        let w = 2.0 * std::f64::consts::PI / step;
+        let mut core = ParameterEstimator::new(EstimatorParams::default());
+        for i in 0..=1200 {
+            let t = i as f64 / 100.0;
+            core.push_sample(PelvisSample {
+                t_s: t,
+                vertical_acc_mps2: -0.02 * w * w * (w * t).cos(),
+                yaw_rate_radps: 30f64.to_radians(),
+                angles_deg: [0.0, 0.0, 30.0 * t + rotation(t)],
+            });
+        }
+        let mut out = Vec::new();
+        for k in 0..20 {
+            let t_s = 0.5 + step * k as f64;
+            out.extend(core.push_event(GaitEvent {
+                t_s,
+                kind: EventKind::InitialContact,
+                side: if k % 2 == 0 { Side::Right } else { Side::Left },
+                bout: 1,
+                index: 0,
+                step_period_s: step,
+                decided_at_s: t_s,
+            }));
+        }
+        out.extend(core.finish());
+        let Some(Output::Bout(bout)) = out.iter().find(|o| matches!(o, Output::Bout(_))) else {
+            panic!("no bout: {out:?}")
+        };
+        assert_eq!(bout.pelvis.len(), 6);
+        for c in bout.pelvis.iter().filter(|c| c.angle == "rotation") {
+            assert!(c.cycles >= 8, "{c:?}");
+            // A right cycle starts at a right contact (t = 0.5 + 2k·step), a left one a step later.
+            let start = if c.side == Side::Right {
+                0.5
+            } else {
+                0.5 + step
+            };
+            for (i, v) in c.mean_deg.iter().enumerate() {
+                let expected = rotation(start + stride * i as f64 / 100.0);
+                assert!(
+                    (v - expected).abs() < 0.2,
+                    "{:?} {i} %: {v} vs {expected}",
+                    c.side
+                );
+            }
+        }
     }
 
     #[test]
