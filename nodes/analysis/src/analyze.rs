@@ -382,5 +382,40 @@ pub fn run(args: &AnalyzeArgs) -> anyhow::Result<String> {
     if let Some(dir) = &args.csv {
         write_tables(&analysis, dir)?;
     }
-    Ok(table(&analysis))
+    let mut out = table(&analysis);
+    // The pelvis angles are body angles only when the axes are known.
+    if args.axes.is_some() {
+        out.push_str(&pelvis_ranges(&analysis));
+    }
+    Ok(out)
+}
+
+/// Range of motion of the mean pelvis curves of each foot's gait cycle, from the bout with the
+/// most cycles of that foot.
+pub fn pelvis_ranges(a: &Analysis) -> String {
+    use gait_event_detector::Side;
+    let mut s = String::new();
+    for angle in ["obliquity", "tilt", "rotation"] {
+        let range = |side: Side| {
+            a.bouts
+                .iter()
+                .flat_map(|b| b.pelvis.iter())
+                .filter(|c| c.angle == angle && c.side == side && c.cycles > 0)
+                .max_by_key(|c| c.cycles)
+                .and_then(|c| {
+                    let finite = c.mean_deg.iter().copied().filter(|v| v.is_finite());
+                    let lo = finite.clone().fold(f64::INFINITY, f64::min);
+                    let hi = finite.fold(f64::NEG_INFINITY, f64::max);
+                    (hi >= lo).then(|| format!("{:.1} ({} cycles)", hi - lo, c.cycles))
+                })
+                .unwrap_or_else(|| "—".to_owned())
+        };
+        s.push_str(&format!(
+            "{:<28} {:>18} {:>18}\n",
+            format!("pelvic {angle} range (°)"),
+            range(Side::Left),
+            range(Side::Right)
+        ));
+    }
+    s
 }

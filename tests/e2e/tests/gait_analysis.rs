@@ -503,3 +503,31 @@ fn a_turned_and_tilted_sensor_in_daily_activities_gives_the_same_analysis() {
         assert!((x - y).abs() <= 1e-6, "stride length {x} vs {y} m");
     }
 }
+
+/// The printed table gives each foot's pelvic range of motion when the body axes are known,
+/// and leaves it out when they are not (the angles would be the sensor's).
+#[test]
+fn the_table_shows_pelvis_ranges_only_with_the_axes() {
+    let csv = repo().join(WALK_CSV);
+    let with = gait(&["analyze", &csv.to_string_lossy(), "--axes", AXES]);
+    assert!(with.status.success(), "{}", text(&with));
+    let with = String::from_utf8_lossy(&with.stdout).into_owned();
+    let row = with
+        .lines()
+        .find(|l| l.starts_with("pelvic rotation range"))
+        .unwrap_or_else(|| panic!("{with}"));
+    // Two feet, each "x.x (n cycles)"; the lab walk's rotation ranges are 5–8°.
+    let ranges: Vec<f64> = row
+        .replace('(', " ")
+        .split_whitespace()
+        .filter_map(|w| w.parse().ok())
+        .collect();
+    assert_eq!(ranges.len(), 4, "{row}");
+    assert!(
+        (3.0..15.0).contains(&ranges[0]) && (3.0..15.0).contains(&ranges[2]),
+        "{row}"
+    );
+    let without = gait(&["analyze", &csv.to_string_lossy()]);
+    assert!(without.status.success(), "{}", text(&without));
+    assert!(!String::from_utf8_lossy(&without.stdout).contains("pelvic"));
+}
