@@ -208,6 +208,8 @@ pub fn to_json(a: &Analysis, input: &Path, config: &AnalysisConfig) -> serde_jso
             "step_length_exponent": config.parameters.step_length_exponent,
             "orientation": config.orientation.algorithm.name(), "detector": config.detector},
         "duration_s": a.duration_s,
+        "input_gaps": {"interpolated_samples": a.detector.interpolated_samples, "long_gaps": a.detector.long_gaps,
+            "max_gap_s": config.detector.max_gap_s, "skipped_samples": a.detector.skipped_non_finite},
         "events": events,
         "steps": steps,
         "strides": strides,
@@ -383,6 +385,13 @@ pub fn run(args: &AnalyzeArgs) -> anyhow::Result<String> {
         write_tables(&analysis, dir)?;
     }
     let mut out = table(&analysis);
+    let c = analysis.detector;
+    if c.interpolated_samples > 0 || c.long_gaps > 0 {
+        out.push_str(&format!(
+            "gaps in the time stamps: {} missing samples filled by interpolation (gaps up to {} s), {} longer gap(s) cut the analysis\n",
+            c.interpolated_samples, config.detector.max_gap_s, c.long_gaps
+        ));
+    }
     // The pelvis angles are body angles only when the axes are known.
     if args.axes.is_some() {
         out.push_str(&pelvis_ranges(&analysis));

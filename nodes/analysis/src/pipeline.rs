@@ -1,7 +1,7 @@
 //! The whole chain in process: orientation → events → parameters, sample by sample through the
 //! same cores the nodes run (so a live session and `gait analyze` of its recording agree).
 use gait_event_detector::{
-    Detection, DetectorParams, EventDetector, GaitEvent, MotionSample, Turn,
+    Detection, DetectorCounters, DetectorParams, EventDetector, GaitEvent, MotionSample, Turn,
 };
 use gait_orientation_filter::estimator::{
     Estimate, EstimatorConfig, ImuSample, OrientationEstimator,
@@ -31,6 +31,8 @@ pub struct Analysis {
     /// (t_s, vertical acceleration) of every sample, when asked for (the report's plot).
     #[serde(skip)]
     pub trace: Vec<[f64; 2]>,
+    /// What the event detector skipped, filled in and cut (gaps in the input's time stamps).
+    pub detector: DetectorCounters,
 }
 
 /// The pelvis's motion as the event detector and the estimator read it.
@@ -132,6 +134,7 @@ impl Pipeline {
         self.detections(detections);
         let outputs = self.estimator.finish();
         self.outputs(outputs);
+        self.analysis.detector = self.detector.counters;
         self.analysis
     }
 }

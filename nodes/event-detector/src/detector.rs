@@ -124,6 +124,9 @@ pub struct DetectorParams {
     pub prominence_fraction: f64,
     /// A longer pause than this between contacts ends the walking bout.
     pub max_break_s: f64,
+    /// Samples lost in a gap up to this long (a radio drop-out) are filled by linear
+    /// interpolation, since the windows count samples; a longer gap ends the stream's segment.
+    pub max_gap_s: f64,
     /// Band-pass of the yaw rate for the side: Gaussian σ of the smoothing and of the trend.
     pub side_smoothing_s: f64,
     pub side_trend_s: f64,
@@ -154,6 +157,7 @@ impl Default for DetectorParams {
             onset_window_s: 0.25,
             prominence_fraction: 0.25,
             max_break_s: 3.0,
+            max_gap_s: 1.0,
             side_smoothing_s: 0.1,
             side_trend_s: 1.0,
             turn_smoothing_s: 0.3,
@@ -190,6 +194,9 @@ pub struct DetectorCounters {
     pub final_contacts: u64,
     /// Peaks dropped as contacts for following the previous one by less than `min_step_s`.
     pub too_close_contacts: u64,
+    /// Samples filled in gaps up to `max_gap_s`, and longer gaps (each ends a segment).
+    pub interpolated_samples: u64,
+    pub long_gaps: u64,
     pub turns: u64,
 }
 
@@ -243,6 +250,31 @@ impl EventDetector {
             self.t0 = Some(s.t_s);
             self.next_s = s.t_s;
         }
+        let mut out = Vec::new();
+        if let (Some(fs), Some(last)) = (self.fs, self.buffer.back().copied()) {
+            let gap = s.t_s - last.t_s;
+            let missing = (gap * fs).round() as u64;
+            if gap > self.p.max_gap_s {
+                // Nothing to see across it: what came before is decided with the samples there
+                // are, and the stream starts again here.
+                self.counters.long_gaps += 1;
+                out.extend(self.finish());
+                self.buffer.clear();
+                self.fc_candidates.clear();
+                self.next_s = s.t_s;
+            } else if missing >= 2 {
+                self.counters.interpolated_samples += missing - 1;
+                for k in 1..missing {
+                    let w = k as f64 / missing as f64;
+                    let lerp = |a: f64, b: f64| a + w * (b - a);
+                    self.buffer.push_back(MotionSample {
+                        t_s: lerp(last.t_s, s.t_s),
+                        vertical_acc_mps2: lerp(last.vertical_acc_mps2, s.vertical_acc_mps2),
+                        yaw_rate_radps: lerp(last.yaw_rate_radps, s.yaw_rate_radps),
+                    });
+                }
+            }
+        }
         self.buffer.push_back(s);
         if self.fs.is_none() {
             if self.buffer.len() < 16 {
@@ -257,7 +289,6 @@ impl EventDetector {
             dts.sort_by(f64::total_cmp);
             self.fs = Some(1.0 / dts[dts.len() / 2]);
         }
-        let mut out = Vec::new();
         while s.t_s >= self.next_s + self.p.hop_s + self.p.lookahead_s {
             let (a, b) = (self.next_s, self.next_s + self.p.hop_s);
             self.decide(a, b, s.t_s, &mut out);
@@ -534,11 +565,16 @@ mod tests {
     /// (contacts where it rises fastest, t = k·T) and the pelvis's yaw oscillation at the stride
     /// period, +20 °/s at right contacts and −20 °/s at left ones, with a 170° turn on top.
     fn sides_of_a_turning_walk() -> Vec<(f64, Side)> {
+        turning_walk(|_| false).0
+    }
+
+    /// The turning walk at 100 Hz without the samples `lost` says, and the detector's counters.
+    fn turning_walk(lost: impl Fn(usize) -> bool) -> (Vec<(f64, Side)>, DetectorCounters) {
         let step = 0.55;
         let pi = std::f64::consts::PI;
         let mut core = EventDetector::new(DetectorParams::default());
         let mut out = Vec::new();
-        for i in 0..3000 {
+        for i in (0..3000).filter(|&i| !lost(i)) {
             let t = i as f64 / 100.0;
             let turn = 90f64.to_radians() * (-(t - 15.0).powi(2) / (2.0 * 0.75f64.powi(2))).exp();
             out.extend(core.push(MotionSample {
@@ -548,12 +584,48 @@ mod tests {
             }));
         }
         out.extend(core.finish());
-        out.into_iter()
+        let contacts = out
+            .into_iter()
             .filter_map(|d| match d {
                 Detection::Event(e) if e.kind == EventKind::InitialContact => Some((e.t_s, e.side)),
                 _ => None,
             })
-            .collect()
+            .collect();
+        (contacts, core.counters)
+    }
+
+    #[test]
+    fn lost_samples_are_filled_and_a_long_gap_cuts_the_stream() {
+        let (all, _) = turning_walk(|_| false);
+        // Drop-outs of 5–25 samples every 2 s (8 % lost), away from the contacts (k·0.55 s).
+        let lost = |i: usize| {
+            let in_cycle = i % 200;
+            (100..100 + 5 + (i / 200) % 21).contains(&in_cycle)
+        };
+        let (gappy, counters) = turning_walk(lost);
+        let expected: u64 = (0..3000).filter(|&i| lost(i)).count() as u64;
+        assert_eq!(counters.interpolated_samples, expected);
+        assert_eq!(counters.long_gaps, 0);
+        // Every contact whose impact was received is found where it was, with its side.
+        let received: Vec<&(f64, Side)> = all
+            .iter()
+            .filter(|(t, _)| {
+                (0..40).all(|d| !lost(((t * 100.0).round() as usize + d).saturating_sub(20)))
+            })
+            .collect();
+        assert!(received.len() > 30, "{received:?}");
+        for (t, side) in received {
+            assert!(
+                gappy
+                    .iter()
+                    .any(|(u, s)| (u - t).abs() <= 0.011 && s == side),
+                "contact at {t} s lost: {gappy:?}"
+            );
+        }
+        // 1.5 s without samples: counted, walking resumes after it.
+        let (cut, counters) = turning_walk(|i| (1000..1150).contains(&i));
+        assert_eq!((counters.long_gaps, counters.interpolated_samples), (1, 0));
+        assert!(cut.iter().any(|(t, _)| *t > 14.0) && cut.iter().any(|(t, _)| *t < 9.0));
     }
 
     #[test]

@@ -5,6 +5,6 @@ pub mod signal;
 pub mod node;
 
 pub use detector::{
-    Detection, DetectorParams, EventDetector, EventKind, GaitEvent, MotionSample, Side, Turn,
-    yaw_rate,
+    Detection, DetectorCounters, DetectorParams, EventDetector, EventKind, GaitEvent, MotionSample,
+    Side, Turn, yaw_rate,
 };

@@ -137,6 +137,9 @@ pub async fn run(args: EventDetectorArgs) -> anyhow::Result<()> {
         node.counters.set("turns", c.turns as f64);
         node.counters
             .set("skipped_samples", c.skipped_non_finite as f64);
+        node.counters
+            .set("interpolated_samples", c.interpolated_samples as f64);
+        node.counters.set("long_gaps", c.long_gaps as f64);
     }
     // A stop loses nothing: samples already delivered are processed, then the last seconds
     // are decided with the samples there are.

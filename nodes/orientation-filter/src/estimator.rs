@@ -146,6 +146,8 @@ pub struct EstimatorCounters {
     pub skipped_non_finite: u64,
     /// Steps whose time stamp did not advance or jumped: integrated over the nominal period.
     pub time_gaps: u64,
+    /// Samples missing in short gaps, bridged by interpolating the angular velocity.
+    pub bridged_samples: u64,
     pub acc_rejected: u64,
     pub rest_samples: u64,
 }
@@ -168,6 +170,8 @@ struct Running {
     started_t: f64,
     rejection_s: f64,
     recovering: bool,
+    /// The previous sample's bias-corrected angular velocity (to bridge lost samples).
+    last_gyr: Option<Vec3>,
 }
 
 pub struct OrientationEstimator {
@@ -314,6 +318,7 @@ impl OrientationEstimator {
             started_t: held[0].t_s,
             rejection_s: 0.0,
             recovering: false,
+            last_gyr: None,
         });
     }
 
@@ -322,7 +327,7 @@ impl OrientationEstimator {
         let rejection = self.config.acc_rejection;
         let r = self.running.as_mut()?;
         let raw_dt = s.t_s - r.last_t;
-        let dt = if r.last_t.is_nan() {
+        let mut dt = if r.last_t.is_nan() {
             r.ts
         } else if raw_dt > 0.0 && raw_dt < 0.5_f64.max(10.0 * r.ts) {
             raw_dt
@@ -372,6 +377,25 @@ impl OrientationEstimator {
             self.counters.acc_rejected += 1;
         }
         let acc = (!rejected).then_some(&s.acc);
+        // Lost samples (a radio drop-out): one step over the gap with this sample's rate would
+        // tilt the estimate by rate × gap (8° for 0.3 s at 0.5 rad/s, while walking); the rate
+        // is bridged linearly from the previous sample in steps of the sampling period instead.
+        let missing = (dt / r.ts).round() as usize;
+        if let (Some(previous), true) = (r.last_gyr, missing >= 2) {
+            self.counters.bridged_samples += missing as u64 - 1;
+            let sub_dt = dt / missing as f64;
+            for k in 1..missing {
+                let w = k as f64 / missing as f64;
+                let between = previous + (gyr - previous) * w;
+                match &mut r.filter {
+                    Filter::Madgwick(f) => f.update_imu(&between, None, sub_dt),
+                    Filter::Mahony(f) => f.update(&between, None, None, sub_dt),
+                    Filter::BasicVqf(f) => f.update_gyr(&between, sub_dt),
+                }
+            }
+            dt = sub_dt;
+        }
+        r.last_gyr = Some(gyr);
         match &mut r.filter {
             Filter::Madgwick(f) => match mag {
                 Some(m) => f.update_marg(&gyr, acc, &m, dt),
@@ -543,6 +567,35 @@ mod tests {
         let skipped = core.counters.skipped_non_finite as usize;
         assert!(skipped >= 4);
         assert_eq!(out + skipped, samples.len());
+    }
+
+    #[test]
+    fn lost_samples_are_bridged_by_the_angular_velocity() {
+        // Turning about the vertical at a rate ramping 0.5 rad/s²; 0.3 s of samples lost.
+        let record = |lost: &dyn Fn(usize) -> bool| {
+            let mut core = OrientationEstimator::new(EstimatorConfig {
+                rest: None,
+                ..EstimatorConfig::improved(Algorithm::BasicVqf)
+            });
+            let mut last = None;
+            for i in (0..300).filter(|&i| !lost(i)) {
+                let t = i as f64 / 100.0;
+                let s = ImuSample {
+                    t_s: t,
+                    acc: Vec3::new(0.0, 0.0, 9.81),
+                    gyr: Vec3::new(0.0, 0.0, 0.5 * t),
+                    mag: None,
+                };
+                last = core.push(s).last().map(|e| e.q).or(last);
+            }
+            (last.expect("estimates"), core.counters.bridged_samples)
+        };
+        let (whole, _) = record(&|_| false);
+        let (gappy, bridged) = record(&|i| (150..180).contains(&i));
+        assert_eq!(bridged, 30);
+        // One step over the gap at the last rate would be off by ½·0.5·0.3² ≈ 0.02 rad.
+        let off = quat::heading_offset(&gappy, &whole).abs();
+        assert!(off < 1e-3, "{off} rad");
     }
 
     #[test]

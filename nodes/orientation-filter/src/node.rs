@@ -163,6 +163,8 @@ impl Wiring {
         node.counters
             .set("skipped_non_finite", c.skipped_non_finite as f64);
         node.counters.set("time_gaps", c.time_gaps as f64);
+        node.counters
+            .set("bridged_samples", c.bridged_samples as f64);
         node.counters.set("acc_rejected", c.acc_rejected as f64);
         node.counters.set("rest_samples", c.rest_samples as f64);
         Ok(())

@@ -36,6 +36,9 @@ pub struct EstimatorParams {
     pub min_bout_steps: usize,
     /// A step longer than this (s) is not a step (a pause inside a bout).
     pub max_step_s: f64,
+    /// A step whose pelvis samples have a longer gap (s; lost samples) has no length: its
+    /// excursion cannot be integrated.
+    pub max_sample_gap_s: f64,
 }
 
 impl Default for EstimatorParams {
@@ -49,6 +52,8 @@ impl Default for EstimatorParams {
             step_length_exponent: 1.3,
             min_bout_steps: 4,
             max_step_s: 1.5,
+            // Five samples at 50 Hz, ten at 100 Hz: under a fifth of a step.
+            max_sample_gap_s: 0.1,
         }
     }
 }
@@ -251,7 +256,7 @@ impl ParameterEstimator {
         if duration > p.max_step_s {
             return out;
         }
-        let excursion = excursion(&self.samples, a.t_s, b.t_s);
+        let excursion = excursion(&self.samples, a.t_s, b.t_s, p.max_sample_gap_s);
         let heading = heading_change(&self.samples, a.t_s, b.t_s);
         // The pendulum gives the distance travelled along the path; a turning step ends nearer
         // its start: the chord of an arc turning by the heading change.
@@ -547,9 +552,17 @@ pub fn excursion(
     samples: &std::collections::VecDeque<PelvisSample>,
     from: f64,
     to: f64,
+    max_gap_s: f64,
 ) -> Option<f64> {
     let within: Vec<&PelvisSample> = between(samples, from, to).collect();
-    if within.len() < 5 {
+    let (Some(first), Some(last)) = (within.first(), within.last()) else {
+        return None;
+    };
+    let gap_at_an_end = first.t_s - from > max_gap_s || to - last.t_s > max_gap_s;
+    if within.len() < 5
+        || gap_at_an_end
+        || within.windows(2).any(|w| w[1].t_s - w[0].t_s > max_gap_s)
+    {
         return None;
     }
     let t: Vec<f64> = within.iter().map(|s| s.t_s - from).collect();
@@ -661,6 +674,45 @@ mod tests {
         };
         assert_eq!(step.heading_change_deg, 0.0);
         assert!(step.length_m.is_finite() && step.length_m > 0.3, "{step:?}");
+    }
+
+    #[test]
+    fn a_step_with_lost_samples_has_no_length() {
+        let w = 2.0 * std::f64::consts::PI / 0.55;
+        let bounce = |t: f64| -0.02 * w * w * (w * t).cos();
+        let contact = |t_s: f64| GaitEvent {
+            t_s,
+            kind: EventKind::InitialContact,
+            side: Side::Left,
+            bout: 1,
+            index: 0,
+            step_period_s: 0.55,
+            decided_at_s: t_s,
+        };
+        // 0.2 s lost at the start, in the middle or at the end of the step; 0.05 s is not enough.
+        for (lost, has_length) in [
+            (0..20, false),
+            (20..40, false),
+            (36..56, false),
+            (20..25, true),
+        ] {
+            let mut core = ParameterEstimator::new(EstimatorParams::default());
+            for i in (0..=110).filter(|i| !lost.contains(i)) {
+                let t = i as f64 / 100.0;
+                core.push_sample(PelvisSample {
+                    t_s: t,
+                    vertical_acc_mps2: bounce(t),
+                    yaw_rate_radps: 0.0,
+                    angles_deg: [0.0; 3],
+                });
+            }
+            assert!(core.push_event(contact(0.0)).is_empty());
+            let out = core.push_event(contact(0.55));
+            let [Output::Step(step)] = out.as_slice() else {
+                panic!("{out:?}")
+            };
+            assert_eq!(step.length_m.is_finite(), has_length, "{lost:?}: {step:?}");
+        }
     }
 
     #[test]
@@ -782,7 +834,7 @@ mod tests {
                 }
             })
             .collect();
-        let e = excursion(&samples, 0.0, 0.55).unwrap();
+        let e = excursion(&samples, 0.0, 0.55, 0.1).unwrap();
         assert!((e - h).abs() < 0.002, "{e}");
     }
 }
