@@ -531,3 +531,66 @@ fn the_table_shows_pelvis_ranges_only_with_the_axes() {
     assert!(without.status.success(), "{}", text(&without));
     assert!(!String::from_utf8_lossy(&without.stdout).contains("pelvic"));
 }
+
+/// The lab walk with 0.15 s lost every 2 s (a lossy radio link): the contacts inside the walk
+/// are found as without the loss, the loss is counted in `input_gaps`, and the steps it cut have
+/// no length.
+#[test]
+fn lost_samples_are_counted_and_the_walk_is_still_found() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string(repo().join(WALK_CSV)).unwrap();
+    let lost = |i: usize| (100..115).contains(&(i % 200));
+    let mut kept: Vec<&str> = vec![text.lines().next().unwrap()];
+    kept.extend(
+        text.lines()
+            .skip(1)
+            .enumerate()
+            .filter(|(i, _)| !lost(*i))
+            .map(|(_, l)| l),
+    );
+    let gappy = dir.path().join("gappy.imu.csv");
+    std::fs::write(&gappy, kept.join("\n") + "\n").unwrap();
+    let n_lost = text
+        .lines()
+        .skip(1)
+        .enumerate()
+        .filter(|(i, _)| lost(*i))
+        .count();
+
+    let whole = analyze_json(&[&repo().join(WALK_CSV).to_string_lossy()], dir.path());
+    let cut = analyze_json(&[&gappy.to_string_lossy()], dir.path());
+    assert_eq!(
+        cut["input_gaps"]["interpolated_samples"].as_u64(),
+        Some(n_lost as u64),
+        "{}",
+        cut["input_gaps"]
+    );
+    assert_eq!(
+        whole["input_gaps"]["interpolated_samples"].as_u64(),
+        Some(0)
+    );
+    let (a, b) = (contacts(&whole), contacts(&cut));
+    // Those whose impact was received (no sample lost within 0.2 s; the walk is at 100 Hz),
+    // but the walk's first and last: at the onset the step periodicity is marginal, and a
+    // filled gap in the 3-s window can tip it (measured: the gap at 5.0 s drops the 4.12 s one).
+    let received = |t: f64| {
+        let i = (t * 100.0).round() as usize;
+        (i.saturating_sub(20)..i + 20).all(|j| !lost(j))
+    };
+    let inner = &a[1..a.len() - 1];
+    assert!(inner.iter().filter(|t| received(**t)).count() >= 6, "{a:?}");
+    for t in inner.iter().filter(|t| received(**t)) {
+        assert!(
+            b.iter().any(|u| (u - t).abs() <= 0.03),
+            "contact at {t} s lost: {b:?}"
+        );
+    }
+    let lengths: Vec<Option<f64>> = cut["steps"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|s| s["length_m"].as_f64())
+        .collect();
+    assert!(lengths.iter().any(|l| l.is_none()), "{lengths:?}");
+    assert!(lengths.iter().filter(|l| l.is_some()).count() >= lengths.len() / 2);
+}
