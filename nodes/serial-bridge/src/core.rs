@@ -38,6 +38,9 @@ pub struct BridgeStats {
     pub lost_samples: u64,
     pub device_resets: u64,
     pub legacy_resyncs: u64,
+    /// Lone samples whose counter fitted neither the device clock nor a restart (a corrupt
+    /// frame that passed the CRC): dropped.
+    pub rejected_samples: u64,
 }
 
 #[derive(Debug, Clone, PartialEq)]
@@ -77,6 +80,9 @@ pub struct BridgeCore {
     pending: VecDeque<Pending>,
     legacy_index: u64,
     last_stamp: u64,
+    /// A sample whose counter did not fit the device clock, held until the next one says
+    /// whether the device restarted (it does not fit either) or it was corrupt (it does).
+    suspect: Option<(Sample, u64)>,
     pub stats: BridgeStats,
     pub info: Option<DeviceInfo>,
 }
@@ -95,6 +101,7 @@ impl BridgeCore {
             pending: VecDeque::new(),
             legacy_index: 0,
             last_stamp: 0,
+            suspect: None,
             stats: BridgeStats::default(),
             info: None,
         }
@@ -186,31 +193,60 @@ impl BridgeCore {
     }
 
     fn sample(&mut self, s: Sample, host_ns: u64, out: &mut Vec<Output>) {
-        let previous = self.unwrap.last();
-        let mut n = self.unwrap.unwrap(s.counter);
-        if let Some(t) = self
+        let suspect = self.suspect.take();
+        let (_, fits) = self.place(s.counter, host_ns);
+        if let Some((held, held_ns)) = suspect {
+            if fits {
+                // The held one was alone: a frame corrupted into a valid CRC.
+                self.stats.rejected_samples += 1;
+            } else {
+                // Two in a row: the device restarted.
+                self.restart();
+                self.sample(held, held_ns, out);
+                self.sample(s, host_ns, out);
+                return;
+            }
+        } else if !fits {
+            self.suspect = Some((s, host_ns));
+            return;
+        }
+        self.accept(s, host_ns, out);
+    }
+
+    /// The sample's unwrapped counter, and whether it fits the device clock fitted so far
+    /// (always, before the clock has warmed up).
+    fn place(&self, counter: u16, host_ns: u64) -> (u64, bool) {
+        let mut unwrap = self.unwrap.clone();
+        let mut n = unwrap.unwrap(counter);
+        let Some(t) = self
             .clock
             .time_of(n)
             .filter(|_| self.clock.blocks() >= WARMUP_BLOCKS)
-        {
-            let lateness = host_ns as f64 - t as f64;
-            if lateness > MAX_LATENESS_NS {
-                // Whole wraps passed unseen (a long disconnect): add them.
-                let wrap_ns = 65536.0 * 1e9 / self.ranges.odr_hz;
-                n += ((lateness / wrap_ns).round() as u64) * 65536;
-            }
-            let lateness = host_ns as f64 - self.clock.time_of(n).unwrap_or(t) as f64;
-            if !(-1e9..=MAX_LATENESS_NS).contains(&lateness) {
-                // The counter does not fit the device clock: the device restarted.
-                self.stats.device_resets += 1;
-                self.clock.reset();
-                self.unwrap.reset();
-                self.pending.clear();
-                n = self.unwrap.unwrap(s.counter);
-            } else {
-                self.unwrap.set(n);
-            }
+        else {
+            return (n, true);
+        };
+        let lateness = host_ns as f64 - t as f64;
+        if lateness > MAX_LATENESS_NS {
+            // Whole wraps passed unseen (a long disconnect): add them.
+            let wrap_ns = 65536.0 * 1e9 / self.ranges.odr_hz;
+            n += ((lateness / wrap_ns).round() as u64) * 65536;
         }
+        let lateness = host_ns as f64 - self.clock.time_of(n).unwrap_or(t) as f64;
+        (n, (-1e9..=MAX_LATENESS_NS).contains(&lateness))
+    }
+
+    fn restart(&mut self) {
+        self.stats.device_resets += 1;
+        self.clock.reset();
+        self.unwrap.reset();
+        self.pending.clear();
+    }
+
+    fn accept(&mut self, s: Sample, host_ns: u64, out: &mut Vec<Output>) {
+        let previous = self.unwrap.last();
+        // `sample` made sure it fits (or restarted the clock).
+        let (n, _) = self.place(s.counter, host_ns);
+        self.unwrap.set(n);
         let lost_before = match previous {
             Some(p) if n > p + 1 && self.unwrap.last() == Some(n) => n - p - 1,
             _ => 0,
@@ -240,6 +276,10 @@ impl BridgeCore {
 
     /// Publishes what is still held back (at shutdown), stamped with the fit so far.
     pub fn flush(&mut self) -> Vec<Output> {
+        // A misfit last sample cannot be confirmed by a next one.
+        if self.suspect.take().is_some() {
+            self.stats.rejected_samples += 1;
+        }
         let pending: Vec<Pending> = self.pending.drain(..).collect();
         pending
             .iter()
@@ -426,6 +466,34 @@ mod tests {
             core.push(&frame(n as u16), at(n + 238 * 14) + 500_000);
         }
         assert_eq!(core.stats.device_resets, 1);
+    }
+
+    #[test]
+    fn a_lone_misfit_counter_is_dropped_not_taken_for_a_restart() {
+        // A corrupt frame that passed the CRC carries a random counter: one sample that fits
+        // neither the device clock nor a restart (the next one continues the old count).
+        let mut core = BridgeCore::new("lb01", Ranges::default(), None);
+        let mut out = Vec::new();
+        for n in 0..238 * 6u64 {
+            out.extend(core.push(&frame(n as u16), at(n) + 500_000));
+            if n == 238 * 4 {
+                out.extend(core.push(&frame(40_000), at(n) + 600_000));
+            }
+        }
+        out.extend(core.flush());
+        let counters: Vec<u64> = out
+            .iter()
+            .filter_map(|o| match o {
+                Output::Imu(m) => Some(m.device_counter_unwrapped),
+                _ => None,
+            })
+            .collect();
+        assert_eq!(counters, (0..238 * 6).collect::<Vec<u64>>());
+        assert_eq!(
+            (core.stats.device_resets, core.stats.rejected_samples),
+            (0, 1)
+        );
+        assert_eq!(core.stats.lost_samples, 0);
     }
 
     #[test]

@@ -271,6 +271,7 @@ fn update_counters(counters: &gait_runtime::Counters, core: &BridgeCore, reconne
     counters.set("frames_dropped", d.dropped() as f64);
     counters.set("frames", d.frames as f64);
     counters.set("device_resets", s.device_resets as f64);
+    counters.set("rejected_samples", s.rejected_samples as f64);
     counters.set("legacy_resyncs", s.legacy_resyncs as f64);
     counters.set("reconnects", reconnects as f64);
     counters.set("clock_drift_ppm", core.drift_ppm());
