@@ -600,6 +600,25 @@ pub fn excursion(
 mod tests {
     use super::*;
 
+    /// An initial contact of bout 1 at a 0.55-s step period.
+    fn contact(t_s: f64, side: Side) -> GaitEvent {
+        GaitEvent {
+            t_s,
+            kind: EventKind::InitialContact,
+            side,
+            bout: 1,
+            index: 0,
+            step_period_s: 0.55,
+            decided_at_s: t_s,
+        }
+    }
+
+    /// Vertical acceleration of a 4-cm pelvis bounce at a 0.55-s step period.
+    fn bounce(t: f64) -> f64 {
+        let w = 2.0 * std::f64::consts::PI / 0.55;
+        -0.02 * w * w * (w * t).cos()
+    }
+
     #[test]
     fn the_exponent_stretches_the_pendulum_about_a_3_cm_excursion() {
         let p = EstimatorParams::default();
@@ -648,27 +667,17 @@ mod tests {
     #[test]
     fn a_sample_without_a_yaw_rate_is_skipped_not_a_nan_step() {
         let mut core = ParameterEstimator::new(EstimatorParams::default());
-        let w = 2.0 * std::f64::consts::PI / 0.55;
         for i in 0..=110 {
             let t = i as f64 / 100.0;
             core.push_sample(PelvisSample {
                 t_s: t,
-                vertical_acc_mps2: -0.02 * w * w * (w * t).cos(),
+                vertical_acc_mps2: bounce(t),
                 yaw_rate_radps: if i == 30 { f64::NAN } else { 0.0 },
                 angles_deg: [0.0; 3],
             });
         }
-        let contact = |t_s: f64| GaitEvent {
-            t_s,
-            kind: EventKind::InitialContact,
-            side: Side::Left,
-            bout: 1,
-            index: 0,
-            step_period_s: 0.55,
-            decided_at_s: t_s,
-        };
-        assert!(core.push_event(contact(0.0)).is_empty());
-        let out = core.push_event(contact(0.55));
+        assert!(core.push_event(contact(0.0, Side::Left)).is_empty());
+        let out = core.push_event(contact(0.55, Side::Left));
         let [Output::Step(step)] = out.as_slice() else {
             panic!("{out:?}")
         };
@@ -678,17 +687,6 @@ mod tests {
 
     #[test]
     fn a_step_with_lost_samples_has_no_length() {
-        let w = 2.0 * std::f64::consts::PI / 0.55;
-        let bounce = |t: f64| -0.02 * w * w * (w * t).cos();
-        let contact = |t_s: f64| GaitEvent {
-            t_s,
-            kind: EventKind::InitialContact,
-            side: Side::Left,
-            bout: 1,
-            index: 0,
-            step_period_s: 0.55,
-            decided_at_s: t_s,
-        };
         // 0.2 s lost at the start, in the middle or at the end of the step; 0.05 s is not enough.
         for (lost, has_length) in [
             (0..20, false),
@@ -706,8 +704,8 @@ mod tests {
                     angles_deg: [0.0; 3],
                 });
             }
-            assert!(core.push_event(contact(0.0)).is_empty());
-            let out = core.push_event(contact(0.55));
+            assert!(core.push_event(contact(0.0, Side::Left)).is_empty());
+            let out = core.push_event(contact(0.55, Side::Left));
             let [Output::Step(step)] = out.as_slice() else {
                 panic!("{out:?}")
             };
@@ -718,25 +716,15 @@ mod tests {
     #[test]
     fn a_bout_spans_its_steps_not_a_contact_before_a_pause() {
         let mut core = ParameterEstimator::new(EstimatorParams::default());
-        let w = 2.0 * std::f64::consts::PI / 0.55;
         for i in 0..=800 {
             let t = i as f64 / 100.0;
             core.push_sample(PelvisSample {
                 t_s: t,
-                vertical_acc_mps2: -0.02 * w * w * (w * t).cos(),
+                vertical_acc_mps2: bounce(t),
                 yaw_rate_radps: 0.0,
                 angles_deg: [0.0; 3],
             });
         }
-        let contact = |t_s: f64, side: Side| GaitEvent {
-            t_s,
-            kind: EventKind::InitialContact,
-            side,
-            bout: 1,
-            index: 0,
-            step_period_s: 0.55,
-            decided_at_s: t_s,
-        };
         // A contact, 2.2 s of standing (longer than a step), then eight steps of 0.55 s.
         let mut out = core.push_event(contact(1.0, Side::Right));
         for k in 0..9 {
@@ -770,29 +758,20 @@ mod tests {
         let (step, amplitude) = (0.55, 4.0);
         let stride = 2.0 * step;
         let rotation = |t: f64| amplitude * (2.0 * std::f64::consts::PI * t / stride).sin();
-        let w = 2.0 * std::f64::consts::PI / step;
         let mut core = ParameterEstimator::new(EstimatorParams::default());
         for i in 0..=1200 {
             let t = i as f64 / 100.0;
             core.push_sample(PelvisSample {
                 t_s: t,
-                vertical_acc_mps2: -0.02 * w * w * (w * t).cos(),
+                vertical_acc_mps2: bounce(t),
                 yaw_rate_radps: 30f64.to_radians(),
                 angles_deg: [0.0, 0.0, 30.0 * t + rotation(t)],
             });
         }
         let mut out = Vec::new();
         for k in 0..20 {
-            let t_s = 0.5 + step * k as f64;
-            out.extend(core.push_event(GaitEvent {
-                t_s,
-                kind: EventKind::InitialContact,
-                side: if k % 2 == 0 { Side::Right } else { Side::Left },
-                bout: 1,
-                index: 0,
-                step_period_s: step,
-                decided_at_s: t_s,
-            }));
+            let side = if k % 2 == 0 { Side::Right } else { Side::Left };
+            out.extend(core.push_event(contact(0.5 + step * k as f64, side)));
         }
         out.extend(core.finish());
         let Some(Output::Bout(bout)) = out.iter().find(|o| matches!(o, Output::Bout(_))) else {
