@@ -210,6 +210,9 @@ pub fn to_json(a: &Analysis, input: &Path, config: &AnalysisConfig) -> serde_jso
         "duration_s": a.duration_s,
         "input_gaps": {"interpolated_samples": a.detector.interpolated_samples, "long_gaps": a.detector.long_gaps,
             "max_gap_s": config.detector.max_gap_s, "skipped_samples": a.detector.skipped_non_finite},
+        // Contacts that make no reported bout: too few steps, or not walking (a handled sensor).
+        "left_out_bouts": {"too_few_steps": a.estimator.short_bouts, "unsteady_posture": a.estimator.unsteady_posture_bouts,
+            "implausible_excursion": a.estimator.implausible_excursion_bouts},
         "events": events,
         "steps": steps,
         "strides": strides,
@@ -390,6 +393,13 @@ pub fn run(args: &AnalyzeArgs) -> anyhow::Result<String> {
         out.push_str(&format!(
             "gaps in the time stamps: {} missing samples filled by interpolation (gaps up to {} s), {} longer gap(s) cut the analysis\n",
             c.interpolated_samples, config.detector.max_gap_s, c.long_gaps
+        ));
+    }
+    let e = analysis.estimator;
+    if e.unsteady_posture_bouts > 0 || e.implausible_excursion_bouts > 0 {
+        out.push_str(&format!(
+            "not walking, left out: {} bout(s) in which the sensor kept tilting (handled, not worn), {} in which the pelvis rose more than a walking step can\n",
+            e.unsteady_posture_bouts, e.implausible_excursion_bouts
         ));
     }
     // The pelvis angles are body angles only when the axes are known.

@@ -7,7 +7,7 @@ use gait_orientation_filter::estimator::{
     Estimate, EstimatorConfig, ImuSample, OrientationEstimator,
 };
 use gait_orientation_filter::quat;
-use gait_parameter_estimator::estimator::Output;
+use gait_parameter_estimator::estimator::{EstimatorCounters, Output};
 use gait_parameter_estimator::{
     Bout, EstimatorParams, ParameterEstimator, PelvisSample, Step, Stride,
 };
@@ -33,6 +33,8 @@ pub struct Analysis {
     pub trace: Vec<[f64; 2]>,
     /// What the event detector skipped, filled in and cut (gaps in the input's time stamps).
     pub detector: DetectorCounters,
+    /// Bouts of contacts the parameter estimator left out, by reason.
+    pub estimator: EstimatorCounters,
 }
 
 /// The pelvis's motion as the event detector and the estimator read it.
@@ -50,6 +52,7 @@ pub fn motion(e: &Estimate) -> (MotionSample, PelvisSample) {
             vertical_acc_mps2: e.earth_acc.z,
             yaw_rate_radps: yaw_rate,
             angles_deg: [roll.to_degrees(), pitch.to_degrees(), yaw.to_degrees()],
+            up_in_sensor: gait_event_detector::up_in_sensor(quat::to_array(&e.q)),
         },
     )
 }
@@ -135,6 +138,7 @@ impl Pipeline {
         let outputs = self.estimator.finish();
         self.outputs(outputs);
         self.analysis.detector = self.detector.counters;
+        self.analysis.estimator = self.estimator.counters;
         self.analysis
     }
 }

@@ -32,6 +32,18 @@ pub struct MotionSample {
     pub yaw_rate_radps: f64,
 }
 
+/// The earth's vertical in the sensor frame (a unit vector: the sensor's tilt, whatever its
+/// mounting): the third row of the rotation q (body → earth, w first), the row [`yaw_rate`] takes
+/// the angular velocity's vertical part from.
+pub fn up_in_sensor(q: [f64; 4]) -> [f64; 3] {
+    let [w, x, y, z] = q;
+    [
+        2.0 * (x * z - w * y),
+        2.0 * (y * z + w * x),
+        1.0 - 2.0 * (x * x + y * y),
+    ]
+}
+
 /// Angular velocity about the earth's vertical: z of q ⊗ ω ⊗ q* (q = body → earth, w first).
 /// The node and the offline pipeline both call this, so their inputs are the same to the bit.
 pub fn yaw_rate(q: [f64; 4], gyr: [f64; 3]) -> f64 {

@@ -6,5 +6,5 @@ pub mod node;
 
 pub use detector::{
     Detection, DetectorCounters, DetectorParams, EventDetector, EventKind, GaitEvent, MotionSample,
-    Side, Turn, yaw_rate,
+    Side, Turn, up_in_sensor, yaw_rate,
 };

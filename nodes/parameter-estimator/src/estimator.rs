@@ -39,6 +39,15 @@ pub struct EstimatorParams {
     /// A step whose pelvis samples have a longer gap (s; lost samples) has no length: its
     /// excursion cannot be integrated.
     pub max_sample_gap_s: f64,
+    /// A bout whose sensor tilted by more than this (degrees) from one stride to the next (the
+    /// median over the bout) is not walking: a sensor on the lower back stays upright through
+    /// walking and turning; one that is being handled does not.
+    pub max_posture_change_deg: f64,
+    /// A bout whose median pelvis excursion per step exceeds this fraction of the leg length is
+    /// not walking: the inverted pendulum rises l·(1 − cos θ) over a step of 2·l·sin θ, so even
+    /// a step as long as the leg (θ = 30°) rises 0.134·l, and the pelvis rises less than the
+    /// pendulum (knee and pelvis flatten its path).
+    pub max_excursion_leg_fraction: f64,
 }
 
 impl Default for EstimatorParams {
@@ -54,6 +63,11 @@ impl Default for EstimatorParams {
             max_step_s: 1.5,
             // Five samples at 50 Hz, ten at 100 Hz: under a fifth of a step.
             max_sample_gap_s: 0.1,
+            // mobgap-lab's bouts: medians 1.4–20.4°; BROAD's hand-held sensor (no walking): 44–129°
+            // where it was turned (and 0–30° where it was only moved).
+            max_posture_change_deg: 30.0,
+            // mobgap-lab's bouts: medians 0.4–6.4 cm (l ≈ 1 m); BROAD's hand-held sensor: up to 38 cm.
+            max_excursion_leg_fraction: 0.15,
         }
     }
 }
@@ -66,6 +80,8 @@ pub struct PelvisSample {
     pub yaw_rate_radps: f64,
     /// Obliquity, tilt, rotation (degrees).
     pub angles_deg: [f64; 3],
+    /// The earth's vertical in the sensor frame (unit vector; `gait_event_detector::up_in_sensor`).
+    pub up_in_sensor: [f64; 3],
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
@@ -182,6 +198,18 @@ pub struct ParameterEstimator {
     bout: Option<OpenBout>,
     step_index: u64,
     stride_index: u64,
+    pub counters: EstimatorCounters,
+}
+
+/// Bouts of contacts the estimator does not report, by reason.
+#[derive(Debug, Default, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+pub struct EstimatorCounters {
+    /// Fewer than `min_bout_steps` steps.
+    pub short_bouts: u64,
+    /// The sensor's tilt kept changing (`max_posture_change_deg`): not worn while walking.
+    pub unsteady_posture_bouts: u64,
+    /// The pelvis rose more than a walking step can (`max_excursion_leg_fraction`).
+    pub implausible_excursion_bouts: u64,
 }
 
 impl ParameterEstimator {
@@ -192,6 +220,7 @@ impl ParameterEstimator {
             bout: None,
             step_index: 0,
             stride_index: 0,
+            counters: EstimatorCounters::default(),
         }
     }
 
@@ -328,6 +357,25 @@ impl ParameterEstimator {
             return Vec::new();
         };
         if b.steps.len() < self.p.min_bout_steps {
+            self.counters.short_bouts += 1;
+            return Vec::new();
+        }
+        if posture_change_deg(&self.samples, &b.strides) > self.p.max_posture_change_deg {
+            self.counters.unsteady_posture_bouts += 1;
+            return Vec::new();
+        }
+        let mut excursions: Vec<f64> = b
+            .steps
+            .iter()
+            .map(|s| s.excursion_m)
+            .filter(|h| h.is_finite())
+            .collect();
+        excursions.sort_by(f64::total_cmp);
+        if excursions
+            .get(excursions.len() / 2)
+            .is_some_and(|&h| h > self.p.max_excursion_leg_fraction * self.p.leg_length_m)
+        {
+            self.counters.implausible_excursion_bouts += 1;
             return Vec::new();
         }
         // The bout spans its steps: a contact that begins no step (one that follows a pause
@@ -502,6 +550,43 @@ pub const REFERENCE_EXCURSION_M: f64 = 0.03;
 
 /// The inverted pendulum's step length (Zijlstra & Hof 2003) for a pendulum of length `l` whose
 /// top rises and falls by `h`: 2·√(2lh − h²).
+/// How much the sensor's tilt changes from one stride to the next: the median over consecutive
+/// strides of the angle (degrees) between their mean vertical in the sensor frame. A whole
+/// stride averages out the pelvis's own oscillation, so a worn sensor gives a few degrees.
+/// 0 with fewer than two strides (nothing to compare).
+pub fn posture_change_deg(
+    samples: &std::collections::VecDeque<PelvisSample>,
+    strides: &[Stride],
+) -> f64 {
+    let mean_up = |s: &Stride| {
+        let mut m = [0.0; 3];
+        for p in between(samples, s.start_s, s.end_s) {
+            for (a, v) in m.iter_mut().zip(p.up_in_sensor) {
+                *a += v;
+            }
+        }
+        m
+    };
+    // Each stride against the one that starts where it ends (strides overlap by a step).
+    let mut angles: Vec<f64> = strides
+        .iter()
+        .filter_map(|a| {
+            let b = strides.iter().find(|b| b.start_s == a.end_s)?;
+            let (u, v) = (mean_up(a), mean_up(b));
+            let dot: f64 = u.iter().zip(&v).map(|(x, y)| x * y).sum();
+            let norm = |w: &[f64; 3]| w.iter().map(|x| x * x).sum::<f64>().sqrt();
+            let cos = dot / (norm(&u) * norm(&v));
+            cos.is_finite()
+                .then(|| cos.clamp(-1.0, 1.0).acos().to_degrees())
+        })
+        .collect();
+    if angles.is_empty() {
+        return 0.0;
+    }
+    angles.sort_by(f64::total_cmp);
+    angles[angles.len() / 2]
+}
+
 pub fn pendulum_step(l: f64, h: f64) -> f64 {
     2.0 * (2.0 * l * h - h * h).max(0.0).sqrt()
 }
@@ -619,6 +704,84 @@ mod tests {
         -0.02 * w * w * (w * t).cos()
     }
 
+    /// The bouts (and the counters) of nine contacts 0.55 s apart over pelvis samples `at` gives.
+    fn walk_bouts(at: impl Fn(f64) -> PelvisSample) -> (Vec<Bout>, EstimatorCounters) {
+        let mut core = ParameterEstimator::new(EstimatorParams::default());
+        for i in 0..=700 {
+            core.push_sample(at(i as f64 / 100.0));
+        }
+        let mut out = Vec::new();
+        for k in 0..9 {
+            let side = if k % 2 == 0 { Side::Left } else { Side::Right };
+            out.extend(core.push_event(contact(1.0 + 0.55 * k as f64, side)));
+        }
+        out.extend(core.finish());
+        let bouts = out
+            .into_iter()
+            .filter_map(|o| match o {
+                Output::Bout(b) => Some(b),
+                _ => None,
+            })
+            .collect();
+        (bouts, core.counters)
+    }
+
+    /// A pelvis sample of the 4-cm bounce (times `scale`), the sensor's vertical tilted by
+    /// `tilt_deg` about its x axis.
+    fn pelvis(t: f64, scale: f64, tilt_deg: f64) -> PelvisSample {
+        let a = tilt_deg.to_radians();
+        PelvisSample {
+            t_s: t,
+            vertical_acc_mps2: scale * bounce(t),
+            yaw_rate_radps: 0.0,
+            angles_deg: [0.0; 3],
+            up_in_sensor: [0.0, a.sin(), a.cos()],
+        }
+    }
+
+    #[test]
+    fn a_sensor_that_keeps_tilting_is_not_walking() {
+        // Worn: the trunk sways ±5° (0.3 Hz) — one bout.
+        let sway = |t: f64| 5.0 * (2.0 * std::f64::consts::PI * 0.3 * t).sin();
+        let (bouts, counters) = walk_bouts(|t| pelvis(t, 1.0, sway(t)));
+        assert_eq!((bouts.len(), counters.unsteady_posture_bouts), (1, 0));
+        // Turned in the hand at 40 °/s (44° from one 1.1-s stride to the next): left out, counted.
+        let turned = |t: f64| pelvis(t, 1.0, 40.0 * t);
+        let (bouts, counters) = walk_bouts(turned);
+        assert!(bouts.is_empty(), "{bouts:?}");
+        assert_eq!(counters.unsteady_posture_bouts, 1);
+        let samples = (0..=300).map(|i| turned(i as f64 / 100.0)).collect();
+        let change = posture_change_deg(&samples, &[stride_at(0.0), stride_at(1.1)]);
+        assert!((change - 44.0).abs() < 0.5, "{change}");
+    }
+
+    /// A stride of 1.1 s from `t_s` (only its times matter here).
+    fn stride_at(t_s: f64) -> Stride {
+        Stride {
+            index: 0,
+            bout: 1,
+            side: Side::Left,
+            start_s: t_s,
+            end_s: t_s + 1.1,
+            length_m: f64::NAN,
+            duration_s: 1.1,
+            speed_mps: f64::NAN,
+            stance_s: None,
+            swing_s: None,
+            double_support_s: None,
+        }
+    }
+
+    #[test]
+    fn a_pelvis_rising_more_than_a_walking_step_can_is_not_walking() {
+        // 4 cm a step: one bout; 20 cm (over 0.15 of the 1-m leg): left out, counted.
+        let (bouts, counters) = walk_bouts(|t| pelvis(t, 1.0, 0.0));
+        assert_eq!((bouts.len(), counters.implausible_excursion_bouts), (1, 0));
+        let (bouts, counters) = walk_bouts(|t| pelvis(t, 5.0, 0.0));
+        assert!(bouts.is_empty(), "{bouts:?}");
+        assert_eq!(counters.implausible_excursion_bouts, 1);
+    }
+
     #[test]
     fn the_exponent_stretches_the_pendulum_about_a_3_cm_excursion() {
         let p = EstimatorParams::default();
@@ -650,6 +813,7 @@ mod tests {
                 vertical_acc_mps2: 0.0,
                 yaw_rate_radps: rate,
                 angles_deg: [0.0; 3],
+                up_in_sensor: [0.0, 0.0, 1.0],
             })
             .collect();
         let theta = heading_change(&samples, 0.0, duration);
@@ -674,6 +838,7 @@ mod tests {
                 vertical_acc_mps2: bounce(t),
                 yaw_rate_radps: if i == 30 { f64::NAN } else { 0.0 },
                 angles_deg: [0.0; 3],
+                up_in_sensor: [0.0, 0.0, 1.0],
             });
         }
         assert!(core.push_event(contact(0.0, Side::Left)).is_empty());
@@ -702,6 +867,7 @@ mod tests {
                     vertical_acc_mps2: bounce(t),
                     yaw_rate_radps: 0.0,
                     angles_deg: [0.0; 3],
+                    up_in_sensor: [0.0, 0.0, 1.0],
                 });
             }
             assert!(core.push_event(contact(0.0, Side::Left)).is_empty());
@@ -723,6 +889,7 @@ mod tests {
                 vertical_acc_mps2: bounce(t),
                 yaw_rate_radps: 0.0,
                 angles_deg: [0.0; 3],
+                up_in_sensor: [0.0, 0.0, 1.0],
             });
         }
         // A contact, 2.2 s of standing (longer than a step), then eight steps of 0.55 s.
@@ -766,6 +933,7 @@ mod tests {
                 vertical_acc_mps2: bounce(t),
                 yaw_rate_radps: 30f64.to_radians(),
                 angles_deg: [0.0, 0.0, 30.0 * t + rotation(t)],
+                up_in_sensor: [0.0, 0.0, 1.0],
             });
         }
         let mut out = Vec::new();
@@ -810,6 +978,7 @@ mod tests {
                     vertical_acc_mps2: -h / 2.0 * w * w * (w * t).cos() + 0.3,
                     yaw_rate_radps: 0.0,
                     angles_deg: [0.0; 3],
+                    up_in_sensor: [0.0, 0.0, 1.0],
                 }
             })
             .collect();

@@ -53,6 +53,12 @@ struct Wiring {
     bouts: Publisher<WalkingBout>,
 }
 
+/// The sensor's tilt from the message's orientation (as `gait analyze` computes it).
+fn motion_up(m: &Orientation) -> [f64; 3] {
+    let q = m.orientation.unwrap_or_default();
+    gait_event_detector::up_in_sensor([q.w, q.x, q.y, q.z])
+}
+
 impl Wiring {
     fn sample(&mut self, m: &Orientation) {
         let ns = m.stamp_ns().unwrap_or(0);
@@ -65,6 +71,7 @@ impl Wiring {
             vertical_acc_mps2: motion.vertical_acc_mps2,
             yaw_rate_radps: motion.yaw_rate_radps,
             angles_deg: [m.obliquity_deg, m.tilt_deg, m.rotation_deg],
+            up_in_sensor: motion_up(m),
         });
     }
 
@@ -264,7 +271,17 @@ pub async fn run(args: ParameterEstimatorArgs) -> anyhow::Result<()> {
         tokio::select! {
             _ = &mut shutdown => break,
             r = samples.recv() => match r { Some(r) => w.sample(&r.message), None => break },
-            r = events.recv() => match r { Some(r) => w.event(&r.message).await?, None => break },
+            r = events.recv() => match r {
+                Some(r) => {
+                    w.event(&r.message).await?;
+                    let c = w.core.counters;
+                    node.counters.set("short_bouts", c.short_bouts as f64);
+                    node.counters.set("unsteady_posture_bouts", c.unsteady_posture_bouts as f64);
+                    node.counters
+                        .set("implausible_excursion_bouts", c.implausible_excursion_bouts as f64);
+                }
+                None => break,
+            },
             r = turns.recv() => match r { Some(_) => w.turns += 1, None => break },
         }
     }

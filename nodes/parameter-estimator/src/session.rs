@@ -77,7 +77,8 @@ impl<'a> Session<'a> {
         Summary {
             steps: steps.len(),
             strides: strides.len(),
-            walking_s: a.bouts.iter().map(|b| b.end_s - b.start_s).sum(),
+            // A fold from +0.0: an empty f64 sum is −0.0 ("-0.0 s walking").
+            walking_s: a.bouts.iter().fold(0.0, |s, b| s + (b.end_s - b.start_s)),
             cadence: 60.0 / step_time.mean,
             speed: stride_length / stride_time,
             stride_length,

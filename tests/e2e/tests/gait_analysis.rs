@@ -594,3 +594,55 @@ fn lost_samples_are_counted_and_the_walk_is_still_found() {
     assert!(lengths.iter().any(|l| l.is_none()), "{lengths:?}");
     assert!(lengths.iter().filter(|l| l.is_some()).count() >= lengths.len() / 2);
 }
+
+/// An IMU moved by hand is not a walking pelvis: BROAD's eight trials (rotations, translations,
+/// tapping, a vibrating phone, a magnet; no walking at all) ran 585 s of their 1 530 s as walking
+/// bouts before the posture and excursion checks, with strides up to 4.4 m; now 141 s (mobgap's
+/// pipeline on the same trials: 247 s), every bout left out is counted in the JSON.
+#[test]
+fn a_sensor_moved_by_hand_is_not_walking() {
+    let dir_in = repo().join("../shared/data/broad-subset");
+    if !dir_in.exists() {
+        eprintln!("SKIPPED: {} is absent", dir_in.display());
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let (mut walking_s, mut duration_s, mut posture, mut excursion) = (0.0, 0.0, 0, 0);
+    let mut trials: Vec<_> = std::fs::read_dir(&dir_in)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.to_string_lossy().ends_with(".imu.csv"))
+        .collect();
+    trials.sort();
+    assert_eq!(trials.len(), 8, "{trials:?}");
+    for csv in &trials {
+        let a = analyze_json(&[&csv.to_string_lossy()], dir.path());
+        let bouts = a["bouts"].as_array().unwrap();
+        let walked = bouts.iter().fold(0.0, |s, b| {
+            s + b["end_s"].as_f64().unwrap() - b["start_s"].as_f64().unwrap()
+        });
+        for b in bouts {
+            let stride = b["stride_length_m"].as_f64().unwrap_or(0.0);
+            assert!(stride < 3.0, "{}: a {stride}-m stride", csv.display());
+        }
+        eprintln!(
+            "{}: {walked:.1} s walking, left out {}",
+            csv.display(),
+            a["left_out_bouts"]
+        );
+        walking_s += walked;
+        duration_s += a["duration_s"].as_f64().unwrap();
+        posture += a["left_out_bouts"]["unsteady_posture"].as_u64().unwrap();
+        excursion += a["left_out_bouts"]["implausible_excursion"]
+            .as_u64()
+            .unwrap();
+    }
+    eprintln!(
+        "BROAD: {walking_s:.0} s of {duration_s:.0} s reported as walking; left out {posture} + {excursion} bouts"
+    );
+    assert!(
+        walking_s < 0.15 * duration_s,
+        "{walking_s} s of {duration_s} s"
+    );
+    assert!(posture >= 10 && excursion >= 2, "{posture} {excursion}");
+}
