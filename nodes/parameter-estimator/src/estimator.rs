@@ -406,10 +406,24 @@ impl ParameterEstimator {
         let stride_length = Stat::of(steady_strides.iter().map(|s| s.length_m));
         let stride_time = Stat::of(steady_strides.iter().map(|s| s.duration_s));
         let cadence = 60.0 / step_time.mean;
+        // Distance over the time of the same strides (steps): one without a length (lost
+        // samples) leaves out its time too.
         let speed = if b.strides.is_empty() {
-            Stat::of(steady.iter().map(|s| s.length_m)).mean / step_time.mean
+            let timed = Stat::of(
+                steady
+                    .iter()
+                    .filter(|s| s.length_m.is_finite())
+                    .map(|s| s.duration_s),
+            );
+            Stat::of(steady.iter().map(|s| s.length_m)).mean / timed.mean
         } else {
-            stride_length.mean / stride_time.mean
+            let timed = Stat::of(
+                steady_strides
+                    .iter()
+                    .filter(|s| s.length_m.is_finite())
+                    .map(|s| s.duration_s),
+            );
+            stride_length.mean / timed.mean
         };
         let pelvis = self.curves(&b);
         vec![Output::Bout(Bout {
@@ -706,14 +720,25 @@ mod tests {
 
     /// The bouts (and the counters) of nine contacts 0.55 s apart over pelvis samples `at` gives.
     fn walk_bouts(at: impl Fn(f64) -> PelvisSample) -> (Vec<Bout>, EstimatorCounters) {
+        let times: Vec<f64> = (0..9).map(|k| 1.0 + 0.55 * k as f64).collect();
+        bouts_of(&times, |t| Some(at(t)))
+    }
+
+    /// The bouts of alternating contacts at `times` over the samples `at` gives (None: lost).
+    fn bouts_of(
+        times: &[f64],
+        at: impl Fn(f64) -> Option<PelvisSample>,
+    ) -> (Vec<Bout>, EstimatorCounters) {
         let mut core = ParameterEstimator::new(EstimatorParams::default());
-        for i in 0..=700 {
-            core.push_sample(at(i as f64 / 100.0));
+        for i in 0..=1000 {
+            if let Some(s) = at(i as f64 / 100.0) {
+                core.push_sample(s);
+            }
         }
         let mut out = Vec::new();
-        for k in 0..9 {
+        for (k, &t) in times.iter().enumerate() {
             let side = if k % 2 == 0 { Side::Left } else { Side::Right };
-            out.extend(core.push_event(contact(1.0 + 0.55 * k as f64, side)));
+            out.extend(core.push_event(contact(t, side)));
         }
         out.extend(core.finish());
         let bouts = out
@@ -770,6 +795,22 @@ mod tests {
             swing_s: None,
             double_support_s: None,
         }
+    }
+
+    #[test]
+    fn bout_speed_is_the_distance_over_the_time_of_the_same_strides() {
+        // Steps of 0.55 s but one of 0.8 s whose samples were lost (0.2 s gap): its two strides
+        // (1.35 s) have no length, so their time is not walking time of the strides measured.
+        let mut times: Vec<f64> = (0..5).map(|k| 1.0 + 0.55 * k as f64).collect();
+        times.extend((0..6).map(|k| 1.0 + 0.55 * 4.0 + 0.8 + 0.55 * k as f64));
+        let lost = |t: f64| t > 3.4 && t < 3.6;
+        let (bouts, _) = bouts_of(&times, |t| (!lost(t)).then(|| pelvis(t, 1.0, 0.0)));
+        let [bout] = bouts.as_slice() else {
+            panic!("{bouts:?}")
+        };
+        assert!(bout.stride_length_m.count >= 4, "{bout:?}");
+        let speed = bout.stride_length_m.mean / 1.1;
+        assert!((bout.walking_speed_mps - speed).abs() < 1e-9, "{bout:?}");
     }
 
     #[test]
