@@ -70,7 +70,7 @@ fn main() -> anyhow::Result<()> {
     let axes: gait_import::AxisMap = "x=up,y=right,z=forward".parse()?;
     let inputs: Vec<_> = files
         .iter()
-        .map(|f| gait_orientation_filter::offline::read_input(f, Some(&axes)))
+        .map(|f| gait_orientation_filter::offline::read_input(f, Some(&axes), None))
         .collect::<anyhow::Result<_>>()?;
     let hours: f64 = inputs
         .iter()

@@ -99,12 +99,7 @@ pub fn analyze_file_with(
     config: &AnalysisConfig,
     trace: bool,
 ) -> anyhow::Result<Analysis> {
-    let mut data = read_input(input, axes)?;
-    if let Some(fs) = fs {
-        for (i, s) in data.samples.iter_mut().enumerate() {
-            s.t_s = i as f64 / fs;
-        }
-    }
+    let data = read_input(input, axes, fs)?;
     let n = data.samples.len();
     let bar = if n > 500_000 && std::io::IsTerminal::is_terminal(&std::io::stderr()) {
         indicatif::ProgressBar::new(n as u64)

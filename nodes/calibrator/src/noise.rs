@@ -75,8 +75,10 @@ pub fn read_series(input: &Path) -> anyhow::Result<(Vec<Series>, Vec<f64>)> {
     }
     let file =
         std::fs::File::open(input).with_context(|| format!("cannot open {}", input.display()))?;
+    // Any rate: a long static log for an Allan deviation may be decimated (e.g. to 1 Hz).
     let reader = gait_import::CsvReader::new(std::io::BufReader::with_capacity(1 << 20, file))
-        .with_context(|| input.display().to_string())?;
+        .with_context(|| input.display().to_string())?
+        .without_rate_check();
     let has_mag = reader.has_magnetometer();
     let names = [
         ("acc_x_mps2", "m/s^2"),

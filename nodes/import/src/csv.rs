@@ -49,6 +49,11 @@ const GYRO_LIMIT_RADPS: f64 = 2000.0 * std::f64::consts::PI / 180.0;
 struct UnitCheck {
     acc_norms: Vec<f64>,
     mag_norms: Vec<f64>,
+    /// Intervals between the first samples' times, and whether any rate is taken
+    /// (`CsvReader::without_rate_check`).
+    intervals: Vec<f64>,
+    last_t: Option<f64>,
+    any_rate: bool,
     decided: bool,
     samples: u64,
     gyro_over_range: u64,
@@ -72,6 +77,9 @@ impl UnitCheck {
             if let Some(m) = &s.mag_ut {
                 self.mag_norms.push(norm(m));
             }
+            if let Some(last) = self.last_t.replace(s.t_s) {
+                self.intervals.push(s.t_s - last);
+            }
             if self.acc_norms.len() >= UNIT_WINDOW {
                 return self.decide();
             }
@@ -87,8 +95,10 @@ impl UnitCheck {
         self.decided = true;
         let n = self.acc_norms.len();
         let (acc, mag) = (median(&mut self.acc_norms), median(&mut self.mag_norms));
+        let interval = median(&mut self.intervals);
         self.acc_norms = Vec::new();
         self.mag_norms = Vec::new();
+        self.intervals = Vec::new();
         // Fewer samples than a second or two of any recording: nothing to judge by.
         let Some(acc) = acc.filter(|_| n >= 100) else {
             return Ok(());
@@ -107,6 +117,27 @@ impl UnitCheck {
                 "the median acceleration magnitude of the first {n} samples is {acc:.3}, not gravity's 9.81 m/s²: the acc_*_mps2 columns look like {unit}"
             )));
         }
+        // Body-worn IMUs sample at 5 Hz–5 kHz; a time column in ms, µs or ns steps 10³, 10⁶ or
+        // 10⁹ times further.
+        if let Some(dt) =
+            interval.filter(|dt| !self.any_rate && !(MIN_DT_S..=MAX_DT_S).contains(dt))
+        {
+            let unit = if (MIN_DT_S * 1e3..=MAX_DT_S * 1e3).contains(&dt) {
+                "milliseconds: divide by 1000"
+            } else if (MIN_DT_S * 1e6..=MAX_DT_S * 1e6).contains(&dt) {
+                "microseconds: divide by 10⁶"
+            } else if (MIN_DT_S * 1e9..=MAX_DT_S * 1e9).contains(&dt) {
+                "nanoseconds: divide by 10⁹"
+            } else {
+                "an unknown unit"
+            };
+            // Three significant digits, whatever the magnitude.
+            let digits = (2.0 - dt.log10().floor()).clamp(0.0, 12.0) as usize;
+            return Err(CsvError::Units(format!(
+                "the first {n} samples are a median {dt:.digits$} apart in t_s, a rate of {:.3} Hz, not a body-worn IMU's 5 Hz–5 kHz: the t_s column looks like {unit} (or, where the command has it, number the samples with --fs HZ)",
+                1.0 / dt
+            )));
+        }
         // The Earth's field is 22–67 µT everywhere; 0.2–0.7 is the same field in gauss.
         if let Some(m) = mag.filter(|&m| m < 2.0) {
             return Err(CsvError::Units(format!(
@@ -116,6 +147,10 @@ impl UnitCheck {
         Ok(())
     }
 }
+
+/// The sampling intervals of body-worn IMUs: 5 kHz to 5 Hz.
+const MIN_DT_S: f64 = 2e-4;
+const MAX_DT_S: f64 = 0.2;
 
 fn median(v: &mut [f64]) -> Option<f64> {
     if v.is_empty() {
@@ -194,6 +229,13 @@ impl<R: Read> CsvReader<R> {
             skipped_non_finite: 0,
             rows: 0,
         })
+    }
+
+    /// The caller numbers the samples at a rate of its own (`--fs`): the time column is not
+    /// checked.
+    pub fn without_rate_check(mut self) -> Self {
+        self.units.any_rate = true;
+        self
     }
 
     pub fn has_magnetometer(&self) -> bool {
@@ -399,6 +441,33 @@ mod tests {
         // A short file is judged at its end.
         let err = read(&walk(200, g, 1.0, None)).unwrap_err();
         assert!(err.to_string().contains("first 200 samples"), "{err}");
+    }
+
+    /// The walk with its time column multiplied by `scale`.
+    fn walk_timed(scale: f64) -> String {
+        let text = walk(3000, 1.0, 1.0, None);
+        let mut lines = text.lines();
+        let mut out = format!("{}\n", lines.next().unwrap_or_default());
+        for line in lines {
+            let (t, rest) = line.split_once(',').unwrap_or_default();
+            out += &format!("{},{rest}\n", t.parse::<f64>().unwrap_or_default() * scale);
+        }
+        out
+    }
+
+    #[test]
+    fn time_in_milliseconds_or_nanoseconds_is_an_error() {
+        assert_eq!(read(&walk_timed(1.0)).map(|s| s.len()).ok(), Some(3000));
+        let err = read(&walk_timed(1e3)).unwrap_err();
+        assert!(err.to_string().contains("looks like milliseconds"), "{err}");
+        let err = read(&walk_timed(1e9)).unwrap_err();
+        assert!(err.to_string().contains("looks like nanoseconds"), "{err}");
+        // Unless the caller numbers the samples at a rate of its own (--fs).
+        let text = walk_timed(1e3);
+        let reader = CsvReader::new(text.as_bytes())
+            .unwrap()
+            .without_rate_check();
+        assert_eq!(reader.filter(|s| s.is_ok()).count(), 3000);
     }
 
     #[test]

@@ -168,9 +168,15 @@ fn parse_start(start: Option<&str>) -> anyhow::Result<u64> {
     Ok(ns as u64)
 }
 
-fn open_csv(path: &Path) -> anyhow::Result<CsvReader<BufReader<File>>> {
+fn open_csv(path: &Path, fs: Option<f64>) -> anyhow::Result<CsvReader<BufReader<File>>> {
     let file = File::open(path).with_context(|| format!("cannot open {}", path.display()))?;
-    CsvReader::new(BufReader::new(file)).with_context(|| format!("{}", path.display()))
+    let reader =
+        CsvReader::new(BufReader::new(file)).with_context(|| format!("{}", path.display()))?;
+    Ok(if fs.is_some() {
+        reader.without_rate_check()
+    } else {
+        reader
+    })
 }
 
 /// Runs `gait import`.
@@ -239,7 +245,7 @@ pub fn import_to_mcap(
     output: &Path,
     start_ns: u64,
 ) -> anyhow::Result<ImportSummary> {
-    let mut reader = open_csv(&args.input)?;
+    let mut reader = open_csv(&args.input, args.fs)?;
     let options = WriterOptions {
         overwrite: args.overwrite,
         ..Default::default()
@@ -306,7 +312,7 @@ pub fn import_to_mcap(
 
 /// Publishes the CSV on `gait/<device>/imu/calibrated` at `--rate` times real time.
 async fn publish(args: &ImportArgs, start_ns: u64) -> anyhow::Result<ImportSummary> {
-    let mut reader = open_csv(&args.input)?;
+    let mut reader = open_csv(&args.input, args.fs)?;
     let node = Node::open("import", &args.device, &args.bus).await?;
     let mut publisher = node
         .publisher::<ImuCalibrated>(keys::IMU_CALIBRATED)

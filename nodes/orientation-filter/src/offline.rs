@@ -22,8 +22,23 @@ pub struct Input {
 }
 
 /// Reads an IMU CSV (shared format) or a recording's `gait.v1.ImuCalibrated` stream. With `axes`
-/// the sensor axes are mapped to the body (x forward, y left, z up) and the reference is dropped.
-pub fn read_input(path: &Path, axes: Option<&AxisMap>) -> anyhow::Result<Input> {
+/// the sensor axes are mapped to the body (x forward, y left, z up) and the reference is dropped;
+/// with `fs` the samples are numbered at that rate (their own times ignored).
+pub fn read_input(path: &Path, axes: Option<&AxisMap>, fs: Option<f64>) -> anyhow::Result<Input> {
+    let mut input = read_samples(path, axes, fs.is_some())?;
+    if let Some(fs) = fs {
+        for (i, s) in input.samples.iter_mut().enumerate() {
+            s.t_s = i as f64 / fs;
+        }
+    }
+    Ok(input)
+}
+
+fn read_samples(
+    path: &Path,
+    axes: Option<&AxisMap>,
+    times_replaced: bool,
+) -> anyhow::Result<Input> {
     let map = |v: [f64; 3]| {
         let v = axes.map_or(v, |a| a.apply(v));
         Vec3::new(v[0], v[1], v[2])
@@ -74,6 +89,9 @@ pub fn read_input(path: &Path, axes: Option<&AxisMap>) -> anyhow::Result<Input> 
         std::fs::File::open(path).with_context(|| format!("cannot open {}", path.display()))?;
     let mut reader = gait_import::CsvReader::new(std::io::BufReader::with_capacity(1 << 20, file))
         .with_context(|| path.display().to_string())?;
+    if times_replaced {
+        reader = reader.without_rate_check();
+    }
     input.has_mag = reader.has_magnetometer();
     for sample in reader.by_ref() {
         let s = sample.with_context(|| path.display().to_string())?;
@@ -211,12 +229,7 @@ pub struct OrientationArgs {
 
 pub fn run(args: &OrientationArgs) -> anyhow::Result<String> {
     let config = args.filter.config()?;
-    let mut input = read_input(&args.input, args.axes.as_ref())?;
-    if let Some(fs) = args.filter.fs {
-        for (i, s) in input.samples.iter_mut().enumerate() {
-            s.t_s = i as f64 / fs;
-        }
-    }
+    let input = read_input(&args.input, args.axes.as_ref(), args.filter.fs)?;
     if args.filter.mag && !input.has_mag {
         bail!(
             "{}: --mag given but the input has no magnetometer",
@@ -392,7 +405,7 @@ pub fn evaluate(args: &EvalArgs) -> anyhow::Result<Vec<TrialResult>> {
 }
 
 fn evaluate_trial(file: &Path, algorithms: &[Algorithm]) -> anyhow::Result<Vec<TrialResult>> {
-    let input = read_input(file, None)?;
+    let input = read_input(file, None, None)?;
     if input.reference.iter().all(Option::is_none) {
         bail!("{}: no ref_q_* reference orientation", file.display());
     }

@@ -264,3 +264,37 @@ fn csv_in_the_wrong_units_is_refused() {
     let analyze = gait(&["analyze", &csv, "--json", &json.to_string_lossy()]);
     assert!(analyze.status.success(), "{}", text(&analyze));
 }
+
+/// A time column in milliseconds under `t_s` made a 100-Hz walk a 0.1-Hz one: no walking found,
+/// and no error. Refused with the unit it looks like; `--fs` numbers the samples instead.
+#[test]
+fn csv_with_time_in_milliseconds_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let walk = std::fs::read_to_string(repo().join("recordings/lab-walk.imu.csv")).unwrap();
+    let mut lines = walk.lines();
+    let mut ms = format!("{}\n", lines.next().unwrap());
+    for line in lines {
+        let (t, rest) = line.split_once(',').unwrap();
+        ms += &format!("{},{rest}\n", t.parse::<f64>().unwrap() * 1000.0);
+    }
+    let csv = dir.path().join("walk-ms.imu.csv");
+    std::fs::write(&csv, ms).unwrap();
+    let csv = csv.to_string_lossy().into_owned();
+    let json = dir.path().join("gait.json");
+    let out = dir.path().join("walk.mcap");
+    let analyze = gait(&["analyze", &csv, "--json", &json.to_string_lossy()]);
+    assert_clean_failure(&analyze, "the t_s column looks like milliseconds");
+    no_output(&json);
+    let import = gait(&["import", &csv, "-o", &out.to_string_lossy()]);
+    assert_clean_failure(&import, "the t_s column looks like milliseconds");
+    no_output(&out);
+    let analyze = gait(&[
+        "analyze",
+        &csv,
+        "--fs",
+        "100",
+        "--json",
+        &json.to_string_lossy(),
+    ]);
+    assert!(analyze.status.success(), "{}", text(&analyze));
+}
