@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, bail};
 use gait_event_detector::{DetectorParams, EventKind, Side};
 use gait_import::AxisMap;
-use gait_orientation_filter::offline::{FilterArgs, read_input, write_atomically};
+use gait_orientation_filter::offline::{FilterArgs, stream_input, write_atomically};
 use gait_parameter_estimator::EstimatorParams;
 use gait_parameter_estimator::estimator::Stat;
 use gait_parameter_estimator::session::{Session, Summary};
@@ -99,10 +99,15 @@ pub fn analyze_file_with(
     config: &AnalysisConfig,
     trace: bool,
 ) -> anyhow::Result<Analysis> {
-    let data = read_input(input, axes, fs)?;
-    let n = data.samples.len();
-    let bar = if n > 500_000 && std::io::IsTerminal::is_terminal(&std::io::stderr()) {
-        indicatif::ProgressBar::new(n as u64)
+    // Sample by sample from the file: memory stays bounded however long the recording is.
+    let big = std::fs::metadata(input).is_ok_and(|m| m.len() > 50_000_000);
+    let bar = if big && std::io::IsTerminal::is_terminal(&std::io::stderr()) {
+        indicatif::ProgressBar::new_spinner()
+            .with_message("samples analysed")
+            .with_style(
+                indicatif::ProgressStyle::with_template("{spinner} {human_pos} {msg} ({per_sec})")
+                    .unwrap_or_else(|_| indicatif::ProgressStyle::default_spinner()),
+            )
     } else {
         indicatif::ProgressBar::hidden()
     };
@@ -110,12 +115,14 @@ pub fn analyze_file_with(
     if trace {
         pipeline = pipeline.keep_trace();
     }
-    for (i, s) in data.samples.iter().enumerate() {
-        pipeline.push(*s);
-        if i % 100_000 == 0 {
-            bar.set_position(i as u64);
+    let mut i = 0u64;
+    stream_input(input, axes, fs, |s| {
+        pipeline.push(s.imu);
+        i += 1;
+        if i.is_multiple_of(100_000) {
+            bar.set_position(i);
         }
-    }
+    })?;
     bar.finish_and_clear();
     Ok(pipeline.finish())
 }

@@ -25,25 +25,55 @@ pub struct Input {
 /// the sensor axes are mapped to the body (x forward, y left, z up) and the reference is dropped;
 /// with `fs` the samples are numbered at that rate (their own times ignored).
 pub fn read_input(path: &Path, axes: Option<&AxisMap>, fs: Option<f64>) -> anyhow::Result<Input> {
-    let mut input = read_samples(path, axes, fs.is_some())?;
-    if let Some(fs) = fs {
-        for (i, s) in input.samples.iter_mut().enumerate() {
-            s.t_s = i as f64 / fs;
-        }
-    }
+    let mut input = Input::default();
+    let read = stream_input(path, axes, fs, |s| {
+        input.samples.push(s.imu);
+        input.reference.push(s.reference);
+        input.movement.push(s.movement);
+    })?;
+    input.has_mag = read.has_mag;
+    input.skipped_non_finite = read.skipped_non_finite;
     Ok(input)
 }
 
-fn read_samples(
+/// One sample of an input as [`stream_input`] reads it.
+#[derive(Debug, Clone, Copy)]
+pub struct InputSample {
+    pub imu: ImuSample,
+    /// The file's reference orientation (CSV `ref_q_*`, without `axes` only).
+    pub reference: Option<Quat>,
+    pub movement: bool,
+}
+
+/// What [`stream_input`] read.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct InputSummary {
+    pub samples: u64,
+    pub has_mag: bool,
+    pub skipped_non_finite: u64,
+}
+
+/// [`read_input`] sample by sample: a CSV is read row by row, so memory does not grow with its
+/// length (a week at 100 Hz is 60 million samples); a recording's IMU messages are put in time
+/// order first.
+pub fn stream_input(
     path: &Path,
     axes: Option<&AxisMap>,
-    times_replaced: bool,
-) -> anyhow::Result<Input> {
+    fs: Option<f64>,
+    mut each: impl FnMut(InputSample),
+) -> anyhow::Result<InputSummary> {
     let map = |v: [f64; 3]| {
         let v = axes.map_or(v, |a| a.apply(v));
         Vec3::new(v[0], v[1], v[2])
     };
-    let mut input = Input::default();
+    let mut read = InputSummary::default();
+    let mut emit = |mut s: InputSample, read: &mut InputSummary| {
+        if let Some(fs) = fs {
+            s.imu.t_s = read.samples as f64 / fs;
+        }
+        read.samples += 1;
+        each(s);
+    };
     if path.extension().is_some_and(|e| e == "mcap") {
         use gait_schemas::Stamped;
         use gait_schemas::v1::ImuCalibrated;
@@ -73,44 +103,50 @@ fn read_samples(
                 let v = v.unwrap_or_default();
                 map([v.x, v.y, v.z])
             };
-            input.has_mag |= m.has_mag;
-            input.samples.push(ImuSample {
+            read.has_mag |= m.has_mag;
+            let imu = ImuSample {
                 t_s: (m.stamp_ns().unwrap_or(0).saturating_sub(t0)) as f64 * 1e-9,
                 acc: v(m.acc_mps2),
                 gyr: v(m.gyr_radps),
                 mag: m.has_mag.then(|| v(m.mag_ut)),
-            });
-            input.reference.push(None);
-            input.movement.push(true);
+            };
+            let sample = InputSample {
+                imu,
+                reference: None,
+                movement: true,
+            };
+            emit(sample, &mut read);
         }
-        return Ok(input);
+        return Ok(read);
     }
     let file =
         std::fs::File::open(path).with_context(|| format!("cannot open {}", path.display()))?;
     let mut reader = gait_import::CsvReader::new(std::io::BufReader::with_capacity(1 << 20, file))
         .with_context(|| path.display().to_string())?;
-    if times_replaced {
+    if fs.is_some() {
         reader = reader.without_rate_check();
     }
-    input.has_mag = reader.has_magnetometer();
+    read.has_mag = reader.has_magnetometer();
     for sample in reader.by_ref() {
         let s = sample.with_context(|| path.display().to_string())?;
-        input.samples.push(ImuSample {
+        let imu = ImuSample {
             t_s: s.t_s,
             acc: map(s.acc_mps2),
             gyr: map(s.gyr_radps),
             mag: s.mag_ut.map(map),
-        });
-        input
-            .reference
-            .push(s.ref_q.filter(|_| axes.is_none()).map(quat::from_array));
-        input.movement.push(s.movement.unwrap_or(true));
+        };
+        let sample = InputSample {
+            imu,
+            reference: s.ref_q.filter(|_| axes.is_none()).map(quat::from_array),
+            movement: s.movement.unwrap_or(true),
+        };
+        emit(sample, &mut read);
     }
-    input.skipped_non_finite = reader.skipped_non_finite;
-    if input.samples.is_empty() {
+    read.skipped_non_finite = reader.skipped_non_finite;
+    if read.samples == 0 {
         bail!("{}: no samples", path.display());
     }
-    Ok(input)
+    Ok(read)
 }
 
 /// Runs the core over the samples; one estimate per sample (in order).

@@ -72,6 +72,14 @@ impl Default for EstimatorParams {
     }
 }
 
+/// Seconds of pelvis samples kept while no bout is open (an event needs the samples since the
+/// contact before it; the detector gives it 2–2.75 s after its contact).
+const IDLE_KEEP_S: f64 = 60.0;
+/// A bout without an event for this long (in sample time) is over: a contact continues a bout
+/// only within the detector's 3-s break and is published 2–2.75 s after it, so 30 s leaves a
+/// live link's lag a wide margin. Closing it then keeps memory bounded through hours of sitting.
+const IDLE_CLOSE_S: f64 = 30.0;
+
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PelvisSample {
     pub t_s: f64,
@@ -196,6 +204,10 @@ pub struct ParameterEstimator {
     p: EstimatorParams,
     samples: std::collections::VecDeque<PelvisSample>,
     bout: Option<OpenBout>,
+    /// The last bout closed, and what closing it out of a sample gave (returned with the next
+    /// event or at the end).
+    closed_bout: Option<u64>,
+    pending: Vec<Output>,
     step_index: u64,
     stride_index: u64,
     pub counters: EstimatorCounters,
@@ -210,6 +222,8 @@ pub struct EstimatorCounters {
     pub unsteady_posture_bouts: u64,
     /// The pelvis rose more than a walking step can (`max_excursion_leg_fraction`).
     pub implausible_excursion_bouts: u64,
+    /// Events of a bout already closed (arrived over 30 s after its last one): dropped.
+    pub late_events: u64,
 }
 
 impl ParameterEstimator {
@@ -218,6 +232,8 @@ impl ParameterEstimator {
             p,
             samples: Default::default(),
             bout: None,
+            closed_bout: None,
+            pending: Vec::new(),
             step_index: 0,
             stride_index: 0,
             counters: EstimatorCounters::default(),
@@ -228,7 +244,9 @@ impl ParameterEstimator {
         &self.p
     }
 
-    /// A pelvis sample (in time order).
+    /// A pelvis sample (in time order). Give the events as they come (the detector's are at
+    /// most seconds behind the samples): while no bout is open only the last 60 s of samples
+    /// are kept, and a bout without an event for 30 s is closed.
     pub fn push_sample(&mut self, s: PelvisSample) {
         // The event detector skips the same samples (a NaN yaw rate would make a NaN heading).
         if s.t_s.is_finite()
@@ -237,12 +255,32 @@ impl ParameterEstimator {
             && self.samples.back().is_none_or(|b| s.t_s > b.t_s)
         {
             self.samples.push_back(s);
+            let idle = self.bout.as_ref().is_some_and(|b| {
+                let last = b.contacts.iter().chain(&b.finals).map(|e| e.t_s);
+                s.t_s - last.fold(f64::NEG_INFINITY, f64::max) > IDLE_CLOSE_S
+            });
+            if idle && let Some(b) = self.bout.take() {
+                let closed = self.close(b);
+                self.pending.extend(closed);
+            }
+            // Outside a bout only the last seconds can still be needed: hours of sitting must
+            // not pile up.
+            if self.bout.is_none() {
+                let keep_from = s.t_s - IDLE_KEEP_S;
+                while self.samples.front().is_some_and(|x| x.t_s < keep_from) {
+                    self.samples.pop_front();
+                }
+            }
         }
     }
 
     /// A gait event (in time order); returns what it completed.
     pub fn push_event(&mut self, e: GaitEvent) -> Vec<Output> {
-        let mut out = Vec::new();
+        let mut out = std::mem::take(&mut self.pending);
+        if self.closed_bout.is_some_and(|c| e.bout <= c) {
+            self.counters.late_events += 1;
+            return out;
+        }
         if self.bout.as_ref().is_some_and(|b| b.index != e.bout)
             && let Some(b) = self.bout.take()
         {
@@ -264,10 +302,11 @@ impl ParameterEstimator {
 
     /// Ends the input: closes the open bout.
     pub fn finish(&mut self) -> Vec<Output> {
-        match self.bout.take() {
-            Some(b) => self.close(b),
-            None => Vec::new(),
+        let mut out = std::mem::take(&mut self.pending);
+        if let Some(b) = self.bout.take() {
+            out.extend(self.close(b));
         }
+        out
     }
 
     fn contact(&mut self) -> Vec<Output> {
@@ -353,6 +392,7 @@ impl ParameterEstimator {
     }
 
     fn close(&mut self, b: OpenBout) -> Vec<Output> {
+        self.closed_bout = Some(b.index);
         let (Some(first_step), Some(last_step)) = (b.steps.first(), b.steps.last()) else {
             return Vec::new();
         };
@@ -811,6 +851,47 @@ mod tests {
         assert!(bout.stride_length_m.count >= 4, "{bout:?}");
         let speed = bout.stride_length_m.mean / 1.1;
         assert!((bout.walking_speed_mps - speed).abs() < 1e-9, "{bout:?}");
+    }
+
+    #[test]
+    fn hours_without_walking_keep_memory_bounded() {
+        // A walk, then two hours of sitting: the bout is closed 30 s after its last event and
+        // reported as without the sitting; the samples kept stay at a minute.
+        let times: Vec<f64> = (0..9).map(|k| 1.0 + 0.55 * k as f64).collect();
+        let (expected, _) = bouts_of(&times, |t| Some(pelvis(t, 1.0, 0.0)));
+        let mut core = ParameterEstimator::new(EstimatorParams::default());
+        let mut out = Vec::new();
+        let mut events = times.iter().enumerate().peekable();
+        let mut most = 0;
+        for i in 0..(2 * 3600 * 100) {
+            let t = i as f64 / 100.0;
+            core.push_sample(pelvis(t, if t < 7.0 { 1.0 } else { 0.0 }, 0.0));
+            // Each contact is given 2 s after it, as the detector does.
+            while let Some((k, &tc)) = events.next_if(|(_, tc)| **tc + 2.0 <= t) {
+                let side = if k % 2 == 0 { Side::Left } else { Side::Right };
+                out.extend(core.push_event(contact(tc, side)));
+            }
+            most = most.max(core.samples.len());
+        }
+        assert!(most <= 60 * 100 + 1, "{most} samples kept");
+        out.extend(core.finish());
+        let bouts: Vec<Bout> = out
+            .into_iter()
+            .filter_map(|o| match o {
+                Output::Bout(b) => Some(b),
+                _ => None,
+            })
+            .collect();
+        // (Debug text: the bouts hold NaN, which is not equal to itself.)
+        assert_eq!(bouts.len(), 1);
+        assert!(
+            format!("{bouts:?}") == format!("{expected:?}"),
+            "{:?}",
+            bouts[0].n_steps
+        );
+        // An event of the closed bout (a live link's extreme lag): dropped and counted.
+        assert!(core.push_event(contact(100.0, Side::Left)).is_empty());
+        assert_eq!(core.counters.late_events, 1);
     }
 
     #[test]

@@ -279,6 +279,7 @@ pub async fn run(args: ParameterEstimatorArgs) -> anyhow::Result<()> {
                     node.counters.set("unsteady_posture_bouts", c.unsteady_posture_bouts as f64);
                     node.counters
                         .set("implausible_excursion_bouts", c.implausible_excursion_bouts as f64);
+                    node.counters.set("late_events", c.late_events as f64);
                 }
                 None => break,
             },
