@@ -447,6 +447,18 @@ fn left_right_plot(a: &Value) -> anyhow::Result<Option<String>> {
     .map(Some)
 }
 
+/// The bouts left out as not walking (a JSON from before these counts has none).
+fn left_out(counts: &Value) -> String {
+    let n = |k: &str| counts[k].as_u64().unwrap_or(0);
+    let (posture, excursion) = (n("unsteady_posture"), n("implausible_excursion"));
+    if posture + excursion == 0 {
+        return String::new();
+    }
+    format!(
+        "<p>Not walking, left out: {posture} bout(s) in which the sensor kept tilting (handled, not worn), {excursion} in which the pelvis rose more than a walking step can.</p>"
+    )
+}
+
 /// The report's HTML.
 pub fn render(
     a: &Value,
@@ -484,12 +496,13 @@ section{{margin-top:22px}}svg{{max-width:100%;height:auto}}</style></head><body>
     let _ = write!(
         h,
         r#"<section><h2>Summary</h2><p>{} walking bout(s), {} steps, {} s of walking, {} turn(s). Figures over the {} steady-state strides (each bout's first and last step left out).</p>
-<table><tr><th class="l">parameter</th><th>value</th><th>normative range</th><th class="l">source of the range</th></tr>"#,
+{}<table><tr><th class="l">parameter</th><th>value</th><th>normative range</th><th class="l">source of the range</th></tr>"#,
         s["n_bouts"],
         s["n_steps"],
         num(f(s, "walking_time_s"), 1),
         s["n_turns"],
-        s["n_steady_strides"]
+        s["n_steady_strides"],
+        left_out(&a["left_out_bouts"])
     );
     for n in NORMS {
         let v = f(s, n.key);

@@ -645,4 +645,16 @@ fn a_sensor_moved_by_hand_is_not_walking() {
         "{walking_s} s of {duration_s} s"
     );
     assert!(posture >= 10 && excursion >= 2, "{posture} {excursion}");
+    // The report says so too (the tapped sensor: every bout left out).
+    let tapped = dir_in.join("24_disturbed_tapping_A.imu.csv");
+    let html = dir.path().join("report.html");
+    let out = gait(&[
+        "report",
+        &tapped.to_string_lossy(),
+        "-o",
+        &html.to_string_lossy(),
+    ]);
+    assert!(out.status.success(), "{}", text(&out));
+    let html = std::fs::read_to_string(&html).unwrap();
+    assert!(html.contains("Not walking, left out: 6 bout(s)"), "{html}");
 }
