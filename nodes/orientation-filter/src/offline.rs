@@ -79,43 +79,56 @@ pub fn stream_input(
         use gait_schemas::v1::ImuCalibrated;
         use prost::Message;
         let recording = gait_recorder::Recording::open(path)?;
-        let mut messages = Vec::new();
+        // Messages are logged as they arrived: put them in time order through a window
+        // (bounded memory for a recording of any length) rather than all at once.
+        const WINDOW: usize = 4096;
+        let mut pending: Vec<ImuCalibrated> = Vec::new();
+        let mut t0: Option<u64> = None;
+        let mut emit_sorted =
+            |pending: &mut Vec<ImuCalibrated>, keep: usize, read: &mut InputSummary| {
+                pending.sort_by_key(|m| m.stamp_ns().unwrap_or(0));
+                let n = pending.len().saturating_sub(keep);
+                for m in pending.drain(..n) {
+                    let v = |v: Option<gait_schemas::foxglove::Vector3>| {
+                        let v = v.unwrap_or_default();
+                        map([v.x, v.y, v.z])
+                    };
+                    read.has_mag |= m.has_mag;
+                    let stamp = m.stamp_ns().unwrap_or(0);
+                    let t0 = *t0.get_or_insert(stamp);
+                    let imu = ImuSample {
+                        t_s: stamp.saturating_sub(t0) as f64 * 1e-9,
+                        acc: v(m.acc_mps2),
+                        gyr: v(m.gyr_radps),
+                        mag: m.has_mag.then(|| v(m.mag_ut)),
+                    };
+                    let sample = InputSample {
+                        imu,
+                        reference: None,
+                        movement: true,
+                    };
+                    emit(sample, read);
+                }
+            };
         for m in recording.messages()? {
             let m = m?;
             if m.schema_name == "gait.v1.ImuCalibrated" {
-                messages.push(
+                pending.push(
                     ImuCalibrated::decode(m.data.as_slice()).with_context(|| {
                         format!("{}: undecodable ImuCalibrated", path.display())
                     })?,
                 );
+                if pending.len() >= 2 * WINDOW {
+                    emit_sorted(&mut pending, WINDOW, &mut read);
+                }
             }
         }
-        if messages.is_empty() {
+        emit_sorted(&mut pending, 0, &mut read);
+        if read.samples == 0 {
             bail!(
                 "{}: no gait.v1.ImuCalibrated messages (record the calibrator's output, or import the CSV with `gait import`)",
                 path.display()
             );
-        }
-        messages.sort_by_key(|m| m.stamp_ns().unwrap_or(0));
-        let t0 = messages[0].stamp_ns().unwrap_or(0);
-        for m in &messages {
-            let v = |v: Option<gait_schemas::foxglove::Vector3>| {
-                let v = v.unwrap_or_default();
-                map([v.x, v.y, v.z])
-            };
-            read.has_mag |= m.has_mag;
-            let imu = ImuSample {
-                t_s: (m.stamp_ns().unwrap_or(0).saturating_sub(t0)) as f64 * 1e-9,
-                acc: v(m.acc_mps2),
-                gyr: v(m.gyr_radps),
-                mag: m.has_mag.then(|| v(m.mag_ut)),
-            };
-            let sample = InputSample {
-                imu,
-                reference: None,
-                movement: true,
-            };
-            emit(sample, &mut read);
         }
         return Ok(read);
     }
@@ -563,4 +576,55 @@ pub fn format_table(results: &[TrialResult]) -> String {
         );
     }
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use gait_schemas::time::timestamp_from_ns;
+    use gait_schemas::v1::{Header, ImuCalibrated};
+    use prost::Message;
+
+    /// A recording whose IMU messages were logged slightly out of order (every pair swapped, as
+    /// a burst can deliver them) is read in time order, one sample per message.
+    #[test]
+    fn a_recording_is_read_in_time_order() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("r.mcap");
+        let mut w = gait_recorder::RecordingWriter::create(&path, &Default::default()).unwrap();
+        let n = 20_000u64;
+        for i in 0..n {
+            let k = i ^ 1; // 1, 0, 3, 2, …
+            let stamp = 1_700_000_000_000_000_000 + k * 10_000_000;
+            let m = ImuCalibrated {
+                header: Some(Header {
+                    stamp: Some(timestamp_from_ns(stamp)),
+                    ..Default::default()
+                }),
+                acc_mps2: Some(gait_schemas::foxglove::Vector3 {
+                    x: 0.0,
+                    y: 0.0,
+                    z: 9.81,
+                }),
+                gyr_radps: Some(Default::default()),
+                ..Default::default()
+            };
+            let topic = "gait/lb01/imu_calibrated";
+            w.write(
+                topic,
+                "gait.v1.ImuCalibrated",
+                0,
+                stamp,
+                stamp,
+                &m.encode_to_vec(),
+            )
+            .unwrap();
+        }
+        w.finish().unwrap();
+        let input = read_input(&path, None, None).unwrap();
+        assert_eq!(input.samples.len() as u64, n);
+        for (i, s) in input.samples.iter().enumerate() {
+            assert!((s.t_s - i as f64 * 0.01).abs() < 1e-9, "{i}: {}", s.t_s);
+        }
+    }
 }
