@@ -231,8 +231,9 @@ impl<R: Read> CsvReader<R> {
         })
     }
 
-    /// The caller numbers the samples at a rate of its own (`--fs`): the time column is not
-    /// checked.
+    /// The time column is not checked for a body-worn IMU's rate: the caller numbers the
+    /// samples at a rate of its own (`--fs`), or takes any rate (`gait noise`: Allan deviations
+    /// of long, decimated static logs, e.g. at 1 Hz).
     pub fn without_rate_check(mut self) -> Self {
         self.units.any_rate = true;
         self

@@ -602,8 +602,6 @@ fn interpolate(samples: &[&PelvisSample], values: &[f64], t: f64) -> f64 {
 /// adult's 3 cm: mobgap-lab's median step is 3.1 cm).
 pub const REFERENCE_EXCURSION_M: f64 = 0.03;
 
-/// The inverted pendulum's step length (Zijlstra & Hof 2003) for a pendulum of length `l` whose
-/// top rises and falls by `h`: 2·√(2lh − h²).
 /// How much the sensor's tilt changes from one stride to the next: the median over consecutive
 /// strides of the angle (degrees) between their mean vertical in the sensor frame. A whole
 /// stride averages out the pelvis's own oscillation, so a worn sensor gives a few degrees.
@@ -641,6 +639,8 @@ pub fn posture_change_deg(
     angles[angles.len() / 2]
 }
 
+/// The inverted pendulum's step length (Zijlstra & Hof 2003) for a pendulum of length `l` whose
+/// top rises and falls by `h`: 2·√(2lh − h²).
 pub fn pendulum_step(l: f64, h: f64) -> f64 {
     2.0 * (2.0 * l * h - h * h).max(0.0).sqrt()
 }
