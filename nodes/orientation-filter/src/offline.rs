@@ -53,9 +53,10 @@ pub struct InputSummary {
     pub skipped_non_finite: u64,
 }
 
-/// [`read_input`] sample by sample: a CSV is read row by row, so memory does not grow with its
-/// length (a week at 100 Hz is 60 million samples); a recording's IMU messages are put in time
-/// order first.
+/// [`read_input`] sample by sample, so memory does not grow with the input's length (a week at
+/// 100 Hz is 60 million samples): a CSV row by row, a recording's IMU messages put in time order
+/// through a window of 4 096–8 192 messages (a message later than that is passed on late, and
+/// the cores skip it as out of order). An error part-way ends the stream with that error.
 pub fn stream_input(
     path: &Path,
     axes: Option<&AxisMap>,
