@@ -55,8 +55,9 @@ pub struct InputSummary {
 
 /// [`read_input`] sample by sample, so memory does not grow with the input's length (a week at
 /// 100 Hz is 60 million samples): a CSV row by row, a recording's IMU messages put in time order
-/// through a window of 4 096–8 192 messages (a message later than that is passed on late, and
-/// the cores skip it as out of order). An error part-way ends the stream with that error.
+/// through a window of 4 096–8 192 messages (a message later than that is passed on late: the
+/// event detector and the parameter estimator skip it, counted). An error part-way ends the
+/// stream with that error.
 pub fn stream_input(
     path: &Path,
     axes: Option<&AxisMap>,
