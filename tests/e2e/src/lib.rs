@@ -243,18 +243,25 @@ pub fn stop_launch(launcher: std::process::Child) -> Output {
     out
 }
 
+/// A file or folder of the project's reference data (`../shared/data/…`); `None` (and a SKIPPED
+/// line) when it is absent, as on a user's fresh clone.
+pub fn shared_data(path: &str) -> Option<PathBuf> {
+    let full = repo().join("../shared/data").join(path);
+    if !full.exists() {
+        eprintln!(
+            "SKIPPED: {} is absent (reference data of the project)",
+            full.display()
+        );
+        return None;
+    }
+    Some(full)
+}
+
 /// Runs an evaluation command (`gait analyze-eval`, `gait orientation-eval`) over a folder of the
 /// project's reference data and returns its JSON; `None` (and a SKIPPED line) when the folder is
 /// absent, as on a user's fresh clone.
 pub fn evaluation_json(command: &str, data: &str) -> Option<serde_json::Value> {
-    let data = repo().join("../shared/data").join(data);
-    if !data.is_dir() {
-        eprintln!(
-            "SKIPPED: {} is absent (reference data of the project)",
-            data.display()
-        );
-        return None;
-    }
+    let data = shared_data(data)?;
     let dir = tempfile::tempdir().expect("temporary directory");
     let json = dir.path().join("eval.json");
     let out = gait(&[

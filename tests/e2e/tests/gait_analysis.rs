@@ -434,11 +434,9 @@ fn mobgap_lab_evaluation() {
 /// one, some 30 ms apart).
 #[test]
 fn no_contact_follows_another_by_less_than_a_step() {
-    let csv = repo().join("../shared/data/mobgap-lab/MS-001_Test11_Trial1.imu.csv");
-    if !csv.exists() {
-        eprintln!("SKIPPED: {} is absent", csv.display());
+    let Some(csv) = shared_data("mobgap-lab/MS-001_Test11_Trial1.imu.csv") else {
         return;
-    }
+    };
     let dir = tempfile::tempdir().unwrap();
     let a = analyze_json(&[&csv.to_string_lossy(), "--axes", AXES], dir.path());
     let min_step_s = a["parameters"]["detector"]["min_step_s"].as_f64().unwrap();
@@ -461,11 +459,9 @@ fn no_contact_follows_another_by_less_than_a_step() {
 /// way.
 #[test]
 fn a_turned_and_tilted_sensor_in_daily_activities_gives_the_same_analysis() {
-    let csv = repo().join("../shared/data/mobgap-lab/MS-001_Test11_Trial1.imu.csv");
-    if !csv.exists() {
-        eprintln!("SKIPPED: {} is absent", csv.display());
+    let Some(csv) = shared_data("mobgap-lab/MS-001_Test11_Trial1.imu.csv") else {
         return;
-    }
+    };
     let dir = tempfile::tempdir().unwrap();
     let reference = analyze_json(&[&csv.to_string_lossy(), "--axes", AXES], dir.path());
     // mobgap's x is up: 130° about x turns the sensor about the vertical, 30° about z tilts it.
@@ -601,11 +597,9 @@ fn lost_samples_are_counted_and_the_walk_is_still_found() {
 /// pipeline on the same trials: 247 s), every bout left out is counted in the JSON.
 #[test]
 fn a_sensor_moved_by_hand_is_not_walking() {
-    let dir_in = repo().join("../shared/data/broad-subset");
-    if !dir_in.exists() {
-        eprintln!("SKIPPED: {} is absent", dir_in.display());
+    let Some(dir_in) = shared_data("broad-subset") else {
         return;
-    }
+    };
     let dir = tempfile::tempdir().unwrap();
     let (mut walking_s, mut duration_s, mut posture, mut excursion) = (0.0, 0.0, 0, 0);
     let mut trials: Vec<_> = std::fs::read_dir(&dir_in)
