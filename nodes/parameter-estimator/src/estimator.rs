@@ -446,24 +446,10 @@ impl ParameterEstimator {
         let stride_length = Stat::of(steady_strides.iter().map(|s| s.length_m));
         let stride_time = Stat::of(steady_strides.iter().map(|s| s.duration_s));
         let cadence = 60.0 / step_time.mean;
-        // Distance over the time of the same strides (steps): one without a length (lost
-        // samples) leaves out its time too.
         let speed = if b.strides.is_empty() {
-            let timed = Stat::of(
-                steady
-                    .iter()
-                    .filter(|s| s.length_m.is_finite())
-                    .map(|s| s.duration_s),
-            );
-            Stat::of(steady.iter().map(|s| s.length_m)).mean / timed.mean
+            speed_over(steady.iter().map(|s| (s.length_m, s.duration_s)))
         } else {
-            let timed = Stat::of(
-                steady_strides
-                    .iter()
-                    .filter(|s| s.length_m.is_finite())
-                    .map(|s| s.duration_s),
-            );
-            stride_length.mean / timed.mean
+            speed_over(steady_strides.iter().map(|s| (s.length_m, s.duration_s)))
         };
         let pelvis = self.curves(&b);
         vec![Output::Bout(Bout {
@@ -601,6 +587,18 @@ fn interpolate(samples: &[&PelvisSample], values: &[f64], t: f64) -> f64 {
 /// The excursion at which the exponent leaves the pendulum's step length unchanged (a typical
 /// adult's 3 cm: mobgap-lab's median step is 3.1 cm).
 pub const REFERENCE_EXCURSION_M: f64 = 0.03;
+
+/// Distance over time of the (length, duration) pieces — steps or strides — that have a length:
+/// one without (lost samples) leaves out its time too. NaN when none has.
+pub fn speed_over(pieces: impl IntoIterator<Item = (f64, f64)>) -> f64 {
+    let (distance, time) = pieces
+        .into_iter()
+        .filter(|(length, _)| length.is_finite())
+        .fold((0.0, 0.0), |(d, t), (length, duration)| {
+            (d + length, t + duration)
+        });
+    distance / time
+}
 
 /// How much the sensor's tilt changes from one stride to the next: the median over consecutive
 /// strides of the angle (degrees) between their mean vertical in the sensor frame. A whole

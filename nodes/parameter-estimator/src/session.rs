@@ -74,21 +74,13 @@ impl<'a> Session<'a> {
         let step_time = Stat::of(steps.iter().map(|s| s.duration_s));
         let stride_length = Stat::of(strides.iter().map(|s| s.length_m)).mean;
         let stride_time = Stat::of(strides.iter().map(|s| s.duration_s)).mean;
-        // Speed over the strides that have a length (lost samples leave some without).
-        let measured_time = Stat::of(
-            strides
-                .iter()
-                .filter(|s| s.length_m.is_finite())
-                .map(|s| s.duration_s),
-        )
-        .mean;
         Summary {
             steps: steps.len(),
             strides: strides.len(),
             // A fold from +0.0: an empty f64 sum is −0.0 ("-0.0 s walking").
             walking_s: a.bouts.iter().fold(0.0, |s, b| s + (b.end_s - b.start_s)),
             cadence: 60.0 / step_time.mean,
-            speed: stride_length / measured_time,
+            speed: crate::estimator::speed_over(strides.iter().map(|s| (s.length_m, s.duration_s))),
             stride_length,
             step_length: Stat::of(steps.iter().map(|s| s.length_m)).mean,
             step_time: step_time.mean,
