@@ -1,9 +1,10 @@
 //! The event-detector core: walking detection, initial and final contacts, left/right and turns
 //! from the pelvis's earth-frame vertical acceleration and yaw rate. Sans-IO and streaming: it
-//! decides the events of each 0.5 s interval once 2 s of samples after it have arrived, so a live
-//! contact is published 2.0–2.75 s after it happened (look-ahead + hop + up to 0.25 s from the
-//! impact's onset to its peak), and the offline run (the same core fed the whole record) gives the
-//! same events.
+//! decides the events of each 0.5 s interval once 2 s of samples after it have arrived (the
+//! look-ahead, the hop and up to 0.25 s from the impact's onset to its peak: 2.0–2.75 s), then holds a contact
+//! until the two after it are known, whose sides vote on its side; a live contact is published
+//! 2.0–6.85 s after it happened (mobgap-lab: median 3.6 s, 99th percentile 5.3 s), and the
+//! offline run (the same core fed the whole record) gives the same events.
 //!
 //! Method (McCamley et al. 2012, with its parameters in seconds and adapted to the cadence as
 //! Caramia et al. 2019 propose): the vertical acceleration is smoothed with a Gaussian of σ = 10 %
@@ -19,6 +20,11 @@
 //! (McCamley's method: right when > 0) less the mean of the same band one step before and one
 //! after: the pelvis's yaw oscillation reverses each step, a turn's residue does not, so in turns
 //! the sign holds (mobgap-lab L/R accuracy 0.82 → 0.87 against INDIP, 0.85 → 0.90 Stereophoto).
+//! Feet alternate, so that value is one vote among the contact's and its two neighbours' on
+//! either side (the other parity's values counting for the other side, each weighted by its
+//! size), not across a pause longer than 1.5 step periods, which may hide a missed contact:
+//! a jolt of the pelvis at one contact is outvoted (L/R 0.87 → 0.94 INDIP, 0.90 → 0.94
+//! Stereophoto).
 use std::collections::VecDeque;
 
 use crate::signal;
@@ -66,6 +72,17 @@ pub enum Side {
     Left,
     Right,
     Unknown,
+}
+
+/// The side a yaw-rate band value says (McCamley's sign: right when > 0).
+fn side_of(band: f64) -> Side {
+    if band > 0.0 {
+        Side::Right
+    } else if band < 0.0 {
+        Side::Left
+    } else {
+        Side::Unknown
+    }
 }
 
 impl Side {
@@ -142,6 +159,13 @@ pub struct DetectorParams {
     /// Band-pass of the yaw rate for the side: Gaussian σ of the smoothing and of the trend.
     pub side_smoothing_s: f64,
     pub side_trend_s: f64,
+    /// The side of a contact is voted on by its own yaw-rate evidence and that of this many
+    /// contacts before and after it (those of the other parity counting for the other side):
+    /// feet alternate, so one contact's disturbed yaw rate is outvoted. 0: each contact alone.
+    pub side_vote_contacts: usize,
+    /// Contacts further apart than this many step periods are not voted across: a contact may
+    /// have been missed between them, and the alternation would then carry the wrong parity.
+    pub side_chain_steps: f64,
     /// Turns (El-Gohary et al. 2014, as in mobgap's TdElGohary).
     pub turn_smoothing_s: f64,
     pub turn_min_peak_dps: f64,
@@ -172,6 +196,8 @@ impl Default for DetectorParams {
             max_gap_s: 1.0,
             side_smoothing_s: 0.1,
             side_trend_s: 1.0,
+            side_vote_contacts: 2,
+            side_chain_steps: 1.5,
             turn_smoothing_s: 0.3,
             turn_min_peak_dps: 15.0,
             turn_bound_dps: 5.0,
@@ -185,7 +211,18 @@ impl Default for DetectorParams {
 #[derive(Debug, Clone, Copy)]
 struct LastContact {
     t_s: f64,
-    side: Side,
+    step_period_s: f64,
+}
+
+/// A contact waiting for the contacts after it to vote on its side (with the final contact
+/// before it, whose side follows from the previous contact's).
+#[derive(Debug, Clone, Copy)]
+struct HeldContact {
+    ic: GaitEvent,
+    fc: Option<GaitEvent>,
+    /// The contact's own evidence: the band-passed yaw rate, > 0 for right.
+    yaw_band: f64,
+    released: bool,
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -210,6 +247,8 @@ pub struct DetectorCounters {
     pub interpolated_samples: u64,
     pub long_gaps: u64,
     pub turns: u64,
+    /// Contacts whose side the neighbours' vote changed from their own yaw rate's.
+    pub sides_outvoted: u64,
 }
 
 pub struct EventDetector {
@@ -220,6 +259,11 @@ pub struct EventDetector {
     /// Start of the next interval to decide.
     next_s: f64,
     last_ic: Option<LastContact>,
+    /// The contacts since the last break of the alternation (those already released are kept
+    /// while they still vote on a held one).
+    chain: VecDeque<HeldContact>,
+    /// Side of the last released contact: the final contact after it is the other foot's.
+    last_side: Option<Side>,
     fc_candidates: Vec<(f64, f64)>,
     bout: u64,
     event_index: u64,
@@ -237,6 +281,8 @@ impl EventDetector {
             t0: None,
             next_s: 0.0,
             last_ic: None,
+            chain: VecDeque::new(),
+            last_side: None,
             fc_candidates: Vec::new(),
             bout: 0,
             event_index: 0,
@@ -313,6 +359,7 @@ impl EventDetector {
     pub fn finish(&mut self) -> Vec<Detection> {
         let mut out = Vec::new();
         let Some(last) = self.buffer.back().map(|s| s.t_s) else {
+            self.release(true, self.next_s, &mut out);
             return out;
         };
         if self.fs.is_none() && self.buffer.len() >= 3 {
@@ -327,6 +374,7 @@ impl EventDetector {
             self.decide(a, b, last, &mut out);
             self.next_s = b;
         }
+        self.release(true, last, &mut out);
         if let Some(turn) = self.turn.take() {
             self.close_turn(turn, &mut out);
         }
@@ -342,6 +390,14 @@ impl EventDetector {
             self.buffer.pop_front();
         }
         self.counters.hops += 1;
+        // No contact decided from here on can join the chain (contacts lie at most the onset
+        // window before their interval): its held contacts are voted on with the ones there are.
+        if self
+            .last_ic
+            .is_some_and(|l| a - p.onset_window_s > l.t_s + p.side_chain_steps * l.step_period_s)
+        {
+            self.release(true, now, out);
+        }
         let buf: Vec<MotionSample> = self.buffer.iter().copied().collect();
         let t: Vec<f64> = buf.iter().map(|s| s.t_s).collect();
         let av: Vec<f64> = buf.iter().map(|s| s.vertical_acc_mps2).collect();
@@ -452,26 +508,20 @@ impl EventDetector {
             if !neighbours.is_empty() {
                 band -= neighbours.iter().sum::<f64>() / neighbours.len() as f64;
             }
-            let side = if band > 0.0 {
-                Side::Right
-            } else if band < 0.0 {
-                Side::Left
-            } else {
-                Side::Unknown
-            };
-            self.initial_contact(t[j], side, step_period_s, now, out);
+            self.initial_contact(t[j], band, step_period_s, now, out);
         }
     }
 
     fn initial_contact(
         &mut self,
         t_s: f64,
-        side: Side,
+        yaw_band: f64,
         step_period_s: f64,
         now: f64,
         out: &mut Vec<Detection>,
     ) {
-        match self.last_ic {
+        let mut fc = None;
+        let same_chain = match self.last_ic {
             Some(last) if t_s - last.t_s <= self.p.max_break_s => {
                 let best = self
                     .fc_candidates
@@ -482,34 +532,92 @@ impl EventDetector {
                 if let Some((t_fc, _)) = best {
                     self.event_index += 1;
                     self.counters.final_contacts += 1;
-                    out.push(Detection::Event(GaitEvent {
+                    fc = Some(GaitEvent {
                         t_s: t_fc,
                         kind: EventKind::FinalContact,
-                        // After a contact of one foot, the other foot leaves the ground.
-                        side: last.side.opposite(),
+                        side: Side::Unknown,
                         bout: self.bout,
                         index: self.event_index,
                         step_period_s,
                         decided_at_s: now,
-                    }));
+                    });
                 }
+                t_s - last.t_s <= self.p.side_chain_steps * step_period_s
             }
-            Some(_) => self.bout += 1,
-            None => {}
+            Some(_) => {
+                self.bout += 1;
+                false
+            }
+            None => false,
+        };
+        if !same_chain {
+            self.release(true, now, out);
         }
         self.fc_candidates.retain(|(t, _)| *t > t_s);
         self.event_index += 1;
         self.counters.initial_contacts += 1;
-        self.last_ic = Some(LastContact { t_s, side });
-        out.push(Detection::Event(GaitEvent {
-            t_s,
-            kind: EventKind::InitialContact,
-            side,
-            bout: self.bout,
-            index: self.event_index,
-            step_period_s,
-            decided_at_s: now,
-        }));
+        self.last_ic = Some(LastContact { t_s, step_period_s });
+        self.chain.push_back(HeldContact {
+            ic: GaitEvent {
+                t_s,
+                kind: EventKind::InitialContact,
+                side: side_of(yaw_band),
+                bout: self.bout,
+                index: self.event_index,
+                step_period_s,
+                decided_at_s: now,
+            },
+            fc,
+            yaw_band,
+            released: false,
+        });
+        self.release(false, now, out);
+    }
+
+    /// Publishes the held contacts whose vote is complete (all of them when the chain is
+    /// `closed`), each after the final contact before it.
+    fn release(&mut self, closed: bool, now: f64, out: &mut Vec<Detection>) {
+        let k = self.p.side_vote_contacts;
+        let n = self.chain.len();
+        for i in 0..n {
+            if self.chain[i].released {
+                continue;
+            }
+            if !closed && i + k >= n {
+                break;
+            }
+            // Contacts of the same parity vote for their side, the others for the opposite one,
+            // each with the weight of its evidence.
+            let vote: f64 = (i.saturating_sub(k)..(i + k + 1).min(n))
+                .map(|j| {
+                    let b = self.chain[j].yaw_band;
+                    if (i + j) % 2 == 0 { b } else { -b }
+                })
+                .sum();
+            let h = &mut self.chain[i];
+            h.released = true;
+            let side = side_of(vote);
+            if side != h.ic.side {
+                self.counters.sides_outvoted += 1;
+            }
+            if let Some(mut fc) = h.fc {
+                // After a contact of one foot, the other foot leaves the ground.
+                fc.side = self.last_side.map_or(Side::Unknown, Side::opposite);
+                fc.decided_at_s = now;
+                out.push(Detection::Event(fc));
+            }
+            h.ic.side = side;
+            h.ic.decided_at_s = now;
+            out.push(Detection::Event(h.ic));
+            self.last_side = Some(side);
+        }
+        if closed {
+            self.chain.clear();
+        }
+        // Released contacts vote only on the k after them.
+        while self.chain.len() > k && self.chain.iter().take(k + 1).all(|h| h.released) {
+            self.chain.pop_front();
+        }
     }
 
     fn turns(
@@ -582,9 +690,18 @@ mod tests {
 
     /// The turning walk at 100 Hz without the samples `lost` says, and the detector's counters.
     fn turning_walk(lost: impl Fn(usize) -> bool) -> (Vec<(f64, Side)>, DetectorCounters) {
+        turning_walk_with(DetectorParams::default(), lost, |_| 0.0)
+    }
+
+    /// The turning walk with `params`, and `jolt(t)` (rad/s) added to its yaw rate.
+    fn turning_walk_with(
+        params: DetectorParams,
+        lost: impl Fn(usize) -> bool,
+        jolt: impl Fn(f64) -> f64,
+    ) -> (Vec<(f64, Side)>, DetectorCounters) {
         let step = 0.55;
         let pi = std::f64::consts::PI;
-        let mut core = EventDetector::new(DetectorParams::default());
+        let mut core = EventDetector::new(params);
         let mut out = Vec::new();
         for i in (0..3000).filter(|&i| !lost(i)) {
             let t = i as f64 / 100.0;
@@ -592,7 +709,7 @@ mod tests {
             out.extend(core.push(MotionSample {
                 t_s: t,
                 vertical_acc_mps2: 1.5 * (2.0 * pi * t / step).sin(),
-                yaw_rate_radps: 20f64.to_radians() * (pi * t / step).cos() + turn,
+                yaw_rate_radps: 20f64.to_radians() * (pi * t / step).cos() + turn + jolt(t),
             }));
         }
         out.extend(core.finish());
@@ -650,5 +767,63 @@ mod tests {
             let expected = if k % 2 == 0 { Side::Right } else { Side::Left };
             assert_eq!(*side, expected, "contact at {t} s (step {k}): {contacts:?}");
         }
+    }
+
+    #[test]
+    fn a_contact_with_a_disturbed_yaw_rate_is_outvoted_by_its_neighbours() {
+        // A jolt of the pelvis against its sway at the contact of step 20 (t = 11 s, a right one).
+        let jolt =
+            |t: f64| -60f64.to_radians() * (-(t - 11.0).powi(2) / (2.0 * 0.08f64.powi(2))).exp();
+        let side_at = |contacts: &[(f64, Side)], at: f64| {
+            contacts
+                .iter()
+                .find(|(t, _)| (t - at).abs() < 0.1)
+                .map(|c| c.1)
+        };
+        let alone = DetectorParams {
+            side_vote_contacts: 0,
+            ..DetectorParams::default()
+        };
+        let (own, counters) = turning_walk_with(alone, |_| false, jolt);
+        assert_eq!(
+            side_at(&own, 11.0),
+            Some(Side::Left),
+            "the jolt must fool the contact alone"
+        );
+        assert_eq!(counters.sides_outvoted, 0);
+        let (voted, counters) = turning_walk_with(DetectorParams::default(), |_| false, jolt);
+        assert_eq!(side_at(&voted, 11.0), Some(Side::Right), "{voted:?}");
+        assert_eq!(counters.sides_outvoted, 1);
+        // Every contact is still published once, in time order.
+        assert_eq!(voted.len(), own.len());
+        assert!(voted.windows(2).all(|w| w[0].0 < w[1].0));
+    }
+
+    #[test]
+    fn no_vote_across_a_pause_that_may_hide_a_missed_contact() {
+        let p = DetectorParams::default();
+        let mut core = EventDetector::new(p);
+        let mut out = Vec::new();
+        // Contacts 0.55 s apart, then one 1.2 s later (more than 1.5 step periods): the last one
+        // stands on its own evidence though the two before it would outvote it.
+        for (t, band) in [
+            (1.0, 1.0),
+            (1.55, -1.0),
+            (2.1, 1.0),
+            (2.65, -1.0),
+            (3.85, -0.1),
+        ] {
+            core.initial_contact(t, band, 0.55, t, &mut out);
+        }
+        out.extend(core.finish());
+        let sides: Vec<Side> = out
+            .iter()
+            .filter_map(|d| match d {
+                Detection::Event(e) if e.kind == EventKind::InitialContact => Some(e.side),
+                _ => None,
+            })
+            .collect();
+        use Side::*;
+        assert_eq!(sides, [Right, Left, Right, Left, Left]);
     }
 }

@@ -1,5 +1,5 @@
 //! The event-detector node: `gait/<device>/orientation` → `gait/<device>/events`
-//! (gait.v1.GaitEvent, 2–2.5 s after the contact) and `gait/<device>/turns` (gait.v1.Turn).
+//! (gait.v1.GaitEvent, 2–7 s after the contact: typically 3.6) and `gait/<device>/turns` (gait.v1.Turn).
 use std::time::Duration;
 
 use gait_runtime::{BusArgs, Node, Publisher, keys};
@@ -140,6 +140,7 @@ pub async fn run(args: EventDetectorArgs) -> anyhow::Result<()> {
         node.counters
             .set("interpolated_samples", c.interpolated_samples as f64);
         node.counters.set("long_gaps", c.long_gaps as f64);
+        node.counters.set("sides_outvoted", c.sides_outvoted as f64);
     }
     // A stop loses nothing: samples already delivered are processed, then the last seconds
     // are decided with the samples there are.

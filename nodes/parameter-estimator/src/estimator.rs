@@ -73,10 +73,10 @@ impl Default for EstimatorParams {
 }
 
 /// Seconds of pelvis samples kept while no bout is open (an event needs the samples since the
-/// contact before it; the detector gives it 2–2.75 s after its contact).
+/// contact before it; the detector gives it 2–6.85 s after its contact).
 const IDLE_KEEP_S: f64 = 60.0;
 /// A bout without an event for this long (in sample time) is over: a contact continues a bout
-/// only within the detector's 3-s break and is published 2–2.75 s after it, so 30 s leaves a
+/// only within the detector's 3-s break and is published 2–6.85 s after it, so 30 s leaves a
 /// live link's lag a wide margin. Closing it then keeps memory bounded through hours of sitting.
 const IDLE_CLOSE_S: f64 = 30.0;
 

@@ -6,7 +6,9 @@ use std::path::Path;
 
 use gait_e2e::*;
 use gait_schemas::Stamped;
-use gait_schemas::v1::{GaitEvent, GaitEventType, ImuCalibrated, Step, Stride};
+use gait_schemas::v1::{
+    GaitEvent, GaitEventType, ImuCalibrated, Side as SideMessage, Step, Stride,
+};
 use prost::Message;
 
 const WALK: &str = "recordings/lab-walk.mcap";
@@ -85,6 +87,28 @@ fn live_graph_gives_the_offline_analysis() {
     for (a, b) in live_ics.iter().zip(&offline_ics) {
         assert!((a - b).abs() < 1e-6, "live {a} vs offline {b}");
     }
+    // With the same sides (voted on by the neighbouring contacts, live as offline), final
+    // contacts included.
+    let side_name = |side: i32| match SideMessage::try_from(side) {
+        Ok(SideMessage::Left) => "left",
+        Ok(SideMessage::Right) => "right",
+        _ => "unknown",
+    };
+    let live_sides: Vec<(i32, &str)> = live.iter().map(|e| (e.r#type, side_name(e.side))).collect();
+    let offline_sides: Vec<(i32, &str)> = offline["events"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|e| {
+            let kind = if e["type"] == "initial_contact" {
+                GaitEventType::InitialContact
+            } else {
+                GaitEventType::FinalContact
+            };
+            (kind as i32, e["side"].as_str().unwrap())
+        })
+        .collect();
+    assert_eq!(live_sides, offline_sides);
     let live_strides: Vec<Stride> = on_topic(&messages, "gait/lb01/strides")
         .iter()
         .map(|m| Stride::decode(m.data.as_slice()).unwrap())
@@ -124,8 +148,10 @@ fn live_graph_gives_the_offline_analysis() {
         offline["bouts"].as_array().unwrap().len()
     );
     // The live latency of a contact is bounded: the 2 s look-ahead + the 0.5 s hop + up to 0.25 s
-    // from the impact's onset to its peak. Only the contacts of the last seconds, decided when the
-    // input ended, come earlier.
+    // from the impact's onset to its peak, then the vote on its side waits for the two contacts
+    // after it, each at most 1.5 of the longest step period (1.2 s) later, or, when they do not
+    // come, for one more hop past that. Only the contacts of the last seconds, decided when the
+    // input ended, come earlier than 2 s.
     let end = t(on_topic(&messages, "gait/lb01/imu/calibrated")
         .iter()
         .map(|m| {
@@ -141,7 +167,10 @@ fn live_graph_gives_the_offline_analysis() {
         .filter(|e| e.r#type == GaitEventType::InitialContact as i32)
     {
         let at = t(e.stamp_ns().unwrap());
-        assert!(e.detection_latency_s <= 2.75, "{e:?}");
+        assert!(
+            e.detection_latency_s <= 2.0 + 2.0 * 0.5 + 0.25 + 2.0 * 1.5 * 1.2,
+            "{e:?}"
+        );
         assert!(at > end - 3.0 || e.detection_latency_s >= 2.0, "{e:?}");
     }
 }
@@ -397,9 +426,10 @@ fn mobgap_lab_evaluation() {
     let lr = lr_ok / lr_n;
     eprintln!("INDIP pooled: IC F1 {f1:.3}, timing {timing_ms:.0} ms, L/R {lr:.3}");
     // Mobilise-D's published figures in the lab: IC timing ≈ 55 ms, L/R accuracy 0.80 (McCamley),
-    // 0.87 (Ben Mansour, the best; ours 0.87 since the side is taken against the neighbouring steps).
+    // 0.87 (Ben Mansour, the best); ours 0.94 since the side is taken against the neighbouring
+    // steps and voted on by the neighbouring contacts.
     assert!(timing_ms <= 55.0, "IC timing {timing_ms} ms");
-    assert!(lr >= 0.865, "L/R accuracy {lr}");
+    assert!(lr >= 0.935, "L/R accuracy {lr}");
     // Regression floor (not the target): the pooled IC F1 this version reached, 0.80.
     assert!(f1 >= 0.78, "IC F1 {f1}");
 
