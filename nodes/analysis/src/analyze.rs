@@ -6,7 +6,9 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, bail};
 use gait_event_detector::{DetectorParams, EventKind, Side};
 use gait_import::AxisMap;
-use gait_orientation_filter::offline::{FilterArgs, stream_input, write_atomically};
+use gait_orientation_filter::offline::{
+    FilterArgs, stream_input, write_atomically, write_atomically_with,
+};
 use gait_parameter_estimator::EstimatorParams;
 use gait_parameter_estimator::estimator::Stat;
 use gait_parameter_estimator::session::{Session, Summary};
@@ -154,78 +156,127 @@ fn opt(v: Option<f64>) -> serde_json::Value {
     v.map_or(serde_json::Value::Null, num)
 }
 
+/// A sequence serialised as its iterator yields it: the arrays of the JSON are never built whole.
+struct Lazy<I>(std::cell::Cell<Option<I>>);
+
+impl<I: Iterator<Item = serde_json::Value>> serde::Serialize for Lazy<I> {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        let items = self
+            .0
+            .take()
+            .ok_or_else(|| serde::ser::Error::custom("a lazy sequence is written once"))?;
+        s.collect_seq(items)
+    }
+}
+
+fn lazy<I: Iterator<Item = serde_json::Value>>(items: I) -> Lazy<I> {
+    Lazy(std::cell::Cell::new(Some(items)))
+}
+
 /// The JSON contract: times in seconds from the start of the input; only what belongs to a
-/// reported walking bout (events of 1–3 isolated steps are left out).
-pub fn to_json(a: &Analysis, input: &Path, config: &AnalysisConfig) -> serde_json::Value {
+/// reported walking bout (events of 1–3 isolated steps are left out). Written as it is
+/// serialised, element by element (keys in alphabetical order, as a JSON object map gives them),
+/// so a week of free-living data costs no more memory than its analysis.
+pub fn write_json(
+    a: &Analysis,
+    input: &Path,
+    config: &AnalysisConfig,
+    out: &mut dyn std::io::Write,
+) -> anyhow::Result<()> {
+    use serde::ser::{SerializeMap, Serializer};
     use serde_json::json;
     let bouts: BTreeSet<u64> = a.bouts.iter().map(|b| b.index).collect();
-    let events: Vec<_> = a
-        .events
-        .iter()
-        .filter(|e| bouts.contains(&e.bout))
-        .map(|e| json!({"t_s": e.t_s, "type": kind(e.kind), "side": side(e.side), "bout": e.bout}))
-        .collect();
-    let steps: Vec<_> = a
+    let events =
+        a.events.iter().filter(|e| bouts.contains(&e.bout)).map(
+            |e| json!({"t_s": e.t_s, "type": kind(e.kind), "side": side(e.side), "bout": e.bout}),
+        );
+    let steps = a
         .steps
         .iter()
         .filter(|s| bouts.contains(&s.bout))
         .map(|s| json!({"start_s": s.start_s, "end_s": s.end_s, "side": side(s.side), "duration_s": s.duration_s,
             "length_m": num(s.length_m), "pelvis_excursion_m": num(s.excursion_m),
             "heading_change_deg": num(s.heading_change_deg), "bout": s.bout,
-            "in_turn": a.turns.iter().any(|t| t.start_s < s.end_s && t.end_s > s.start_s)}))
-        .collect();
-    let strides: Vec<_> = a
+            "in_turn": a.turns.iter().any(|t| t.start_s < s.end_s && t.end_s > s.start_s)}));
+    let strides = a
         .strides
         .iter()
         .filter(|s| bouts.contains(&s.bout))
         .map(|s| json!({"start_s": s.start_s, "end_s": s.end_s, "side": side(s.side), "length_m": num(s.length_m),
             "duration_s": s.duration_s, "speed_mps": num(s.speed_mps), "stance_s": opt(s.stance_s),
-            "swing_s": opt(s.swing_s), "double_support_s": opt(s.double_support_s), "bout": s.bout}))
-        .collect();
+            "swing_s": opt(s.swing_s), "double_support_s": opt(s.double_support_s), "bout": s.bout}));
     let stat = |s: &Stat| json!({"mean": num(s.mean), "sd": num(s.sd), "n": s.count});
-    let bouts_json: Vec<_> = a
-        .bouts
-        .iter()
-        .map(|b| {
-            json!({"index": b.index, "start_s": b.start_s, "end_s": b.end_s, "n_steps": b.n_steps, "n_strides": b.n_strides,
-                "cadence_steps_per_min": num(b.cadence_steps_per_min), "walking_speed_mps": num(b.walking_speed_mps),
-                "stride_length_m": num(b.stride_length_m.mean), "stride_length_sd_m": num(b.stride_length_m.sd),
-                "step_length_m": stat(&b.step_length_m), "step_time_s": stat(&b.step_time_s), "stride_time_s": stat(&b.stride_time_s),
-                "stance_s": stat(&b.stance_s), "swing_s": stat(&b.swing_s), "stance_percent": stat(&b.stance_percent),
-                "double_support_s": stat(&b.double_support_s), "step_time_cv_percent": num(b.step_time_cv_percent),
-                "step_time_asymmetry_percent": num(b.step_time_asymmetry_percent),
-                "step_length_asymmetry_percent": num(b.step_length_asymmetry_percent),
-                "turns": a.turns.iter().filter(|t| t.end_s >= b.start_s && t.start_s <= b.end_s).count(),
-                "pelvis_cycle": b.pelvis.iter().map(|c| json!({"angle": c.angle, "side": c.side, "cycles": c.cycles,
-                    "mean_deg": c.mean_deg.iter().map(|v| num(*v)).collect::<Vec<_>>(),
-                    "sd_deg": c.sd_deg.iter().map(|v| num(*v)).collect::<Vec<_>>()})).collect::<Vec<_>>()})
-        })
-        .collect();
+    let bouts_json = a.bouts.iter().map(|b| {
+        json!({"index": b.index, "start_s": b.start_s, "end_s": b.end_s, "n_steps": b.n_steps, "n_strides": b.n_strides,
+            "cadence_steps_per_min": num(b.cadence_steps_per_min), "walking_speed_mps": num(b.walking_speed_mps),
+            "stride_length_m": num(b.stride_length_m.mean), "stride_length_sd_m": num(b.stride_length_m.sd),
+            "step_length_m": stat(&b.step_length_m), "step_time_s": stat(&b.step_time_s), "stride_time_s": stat(&b.stride_time_s),
+            "stance_s": stat(&b.stance_s), "swing_s": stat(&b.swing_s), "stance_percent": stat(&b.stance_percent),
+            "double_support_s": stat(&b.double_support_s), "step_time_cv_percent": num(b.step_time_cv_percent),
+            "step_time_asymmetry_percent": num(b.step_time_asymmetry_percent),
+            "step_length_asymmetry_percent": num(b.step_length_asymmetry_percent),
+            "turns": a.turns.iter().filter(|t| t.end_s >= b.start_s && t.start_s <= b.end_s).count(),
+            "pelvis_cycle": b.pelvis.iter().map(|c| json!({"angle": c.angle, "side": c.side, "cycles": c.cycles,
+                "mean_deg": c.mean_deg.iter().map(|v| num(*v)).collect::<Vec<_>>(),
+                "sd_deg": c.sd_deg.iter().map(|v| num(*v)).collect::<Vec<_>>()})).collect::<Vec<_>>()})
+    });
+    let turns = a.turns.iter().map(|t| json!(t));
     let s = summary(a);
-    json!({
-        "format": "gait-analysis/1",
-        "input": input.file_name().map(|n| n.to_string_lossy().into_owned()),
-        "software": {"name": "gait-lab", "version": env!("CARGO_PKG_VERSION")},
-        "parameters": {"leg_length_m": config.parameters.leg_length_m, "step_length_factor": config.parameters.step_length_factor,
+    let mut json = serde_json::Serializer::pretty(out);
+    let mut map = json.serialize_map(None)?;
+    map.serialize_entry("bouts", &lazy(bouts_json))?;
+    map.serialize_entry("duration_s", &a.duration_s)?;
+    map.serialize_entry("events", &lazy(events))?;
+    map.serialize_entry("format", "gait-analysis/1")?;
+    map.serialize_entry(
+        "input",
+        &input.file_name().map(|n| n.to_string_lossy().into_owned()),
+    )?;
+    map.serialize_entry(
+        "input_gaps",
+        &json!({"interpolated_samples": a.detector.interpolated_samples, "long_gaps": a.detector.long_gaps,
+            "max_gap_s": config.detector.max_gap_s, "skipped_samples": a.detector.skipped_non_finite}),
+    )?;
+    // Contacts that make no reported bout: too few steps, or not walking (a handled sensor).
+    map.serialize_entry(
+        "left_out_bouts",
+        &json!({"too_few_steps": a.estimator.short_bouts, "unsteady_posture": a.estimator.unsteady_posture_bouts,
+            "implausible_excursion": a.estimator.implausible_excursion_bouts}),
+    )?;
+    map.serialize_entry(
+        "parameters",
+        &json!({"leg_length_m": config.parameters.leg_length_m, "step_length_factor": config.parameters.step_length_factor,
             "step_length_exponent": config.parameters.step_length_exponent,
-            "orientation": config.orientation.algorithm.name(), "detector": config.detector},
-        "duration_s": a.duration_s,
-        "input_gaps": {"interpolated_samples": a.detector.interpolated_samples, "long_gaps": a.detector.long_gaps,
-            "max_gap_s": config.detector.max_gap_s, "skipped_samples": a.detector.skipped_non_finite},
-        // Contacts that make no reported bout: too few steps, or not walking (a handled sensor).
-        "left_out_bouts": {"too_few_steps": a.estimator.short_bouts, "unsteady_posture": a.estimator.unsteady_posture_bouts,
-            "implausible_excursion": a.estimator.implausible_excursion_bouts},
-        "events": events,
-        "steps": steps,
-        "strides": strides,
-        "bouts": bouts_json,
-        "turns": a.turns,
-        "summary": {"n_bouts": a.bouts.len(), "n_steps": reported_steps(a), "n_steady_steps": s.steps, "n_steady_strides": s.strides, "walking_time_s": s.walking_s,
+            "orientation": config.orientation.algorithm.name(), "detector": config.detector}),
+    )?;
+    map.serialize_entry(
+        "software",
+        &json!({"name": "gait-lab", "version": env!("CARGO_PKG_VERSION")}),
+    )?;
+    map.serialize_entry("steps", &lazy(steps))?;
+    map.serialize_entry("strides", &lazy(strides))?;
+    map.serialize_entry(
+        "summary",
+        &json!({"n_bouts": a.bouts.len(), "n_steps": reported_steps(a), "n_steady_steps": s.steps, "n_steady_strides": s.strides, "walking_time_s": s.walking_s,
             "cadence_steps_per_min": num(s.cadence), "walking_speed_mps": num(s.speed), "stride_length_m": num(s.stride_length),
             "step_length_m": num(s.step_length), "step_time_s": num(s.step_time), "stride_time_s": num(s.stride_time),
             "stance_percent": num(s.stance_percent), "swing_percent": num(100.0 - s.stance_percent),
-            "step_time_cv_percent": num(s.step_time_cv), "n_turns": a.turns.len()},
-    })
+            "step_time_cv_percent": num(s.step_time_cv), "n_turns": a.turns.len()}),
+    )?;
+    map.serialize_entry("turns", &lazy(turns))?;
+    map.end()?;
+    Ok(())
+}
+
+/// The JSON contract as a value (for the report, which embeds it).
+pub fn to_json(
+    a: &Analysis,
+    input: &Path,
+    config: &AnalysisConfig,
+) -> anyhow::Result<serde_json::Value> {
+    let mut bytes = Vec::new();
+    write_json(a, input, config, &mut bytes)?;
+    Ok(serde_json::from_slice(&bytes)?)
 }
 
 /// The session's steps, strides, bouts and turns as [`gait_parameter_estimator::session`] reads them.
@@ -383,8 +434,7 @@ pub fn run(args: &AnalyzeArgs) -> anyhow::Result<String> {
     let config = config(args)?;
     let analysis = analyze_file(&args.input, args.axes.as_ref(), args.filter.fs, &config)?;
     if let Some(path) = &args.json {
-        let json = to_json(&analysis, &args.input, &config);
-        write_atomically(path, &serde_json::to_vec_pretty(&json)?)?;
+        write_atomically_with(path, |out| write_json(&analysis, &args.input, &config, out))?;
     }
     if let Some(dir) = &args.csv {
         write_tables(&analysis, dir)?;

@@ -642,7 +642,7 @@ pub fn run(args: &ReportArgs) -> anyhow::Result<String> {
             BTreeMap::new()
         };
         (
-            to_json(&analysis, input, &config),
+            to_json(&analysis, input, &config)?,
             Some(analysis.trace),
             meta,
         )
