@@ -340,7 +340,10 @@ pub fn write_atomically_with(
 }
 
 fn tempfile_in(dir: &Path) -> anyhow::Result<(PathBuf, std::fs::File)> {
-    let path = dir.join(format!(".gait-{}.tmp", std::process::id()));
+    // Unique within the process too: files may be written from several threads at once.
+    static NEXT: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+    let n = NEXT.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    let path = dir.join(format!(".gait-{}-{n}.tmp", std::process::id()));
     let file = std::fs::File::create(&path)
         .with_context(|| format!("cannot create a file in {}", dir.display()))?;
     Ok((path, file))
