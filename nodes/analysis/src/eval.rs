@@ -14,6 +14,7 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, bail};
 use gait_event_detector::{EventKind, Side};
 use gait_import::AxisMap;
+use gait_parameter_estimator::estimator::steady;
 
 use crate::analyze::{AnalyzeArgs, analyze_file, config};
 use crate::pipeline::Analysis;
@@ -268,6 +269,10 @@ pub struct Score {
     pub wb_cadence_spm: Errors,
     pub wb_speed_mps: Errors,
     pub wb_stride_length_m: Errors,
+    /// The reference's own contacts summarised as our bouts are (steps up to `max_step_s`, the
+    /// steady state) against the reference's cadence: what of the bout cadence error is a
+    /// difference of definition (the reference averages 120 / stride time over its strides).
+    pub reference_contacts_cadence_spm: Errors,
     pub bouts_reference: usize,
     pub bouts_matched: usize,
     pub bouts_matched_wb: usize,
@@ -295,6 +300,10 @@ impl Score {
             (&mut self.wb_cadence_spm, &o.wb_cadence_spm),
             (&mut self.wb_speed_mps, &o.wb_speed_mps),
             (&mut self.wb_stride_length_m, &o.wb_stride_length_m),
+            (
+                &mut self.reference_contacts_cadence_spm,
+                &o.reference_contacts_cadence_spm,
+            ),
         ] {
             a.add(b);
         }
@@ -386,7 +395,7 @@ fn score_contacts(
     d
 }
 
-fn score(a: &Analysis, bouts: &[RefBout]) -> Score {
+fn score(a: &Analysis, bouts: &[RefBout], max_step_s: f64) -> Score {
     let ics: Vec<Contact> = bouts
         .iter()
         .flat_map(|b| b.initial_contacts.clone())
@@ -430,6 +439,17 @@ fn score(a: &Analysis, bouts: &[RefBout]) -> Score {
         }
     }
     for r in bouts {
+        let contacts: Vec<f64> = r.initial_contacts.iter().filter_map(|c| c.t_s).collect();
+        let steps: Vec<f64> = contacts
+            .windows(2)
+            .map(|w| w[1] - w[0])
+            .filter(|d| *d <= max_step_s)
+            .collect();
+        let steps = steady(&steps);
+        if !steps.is_empty() {
+            s.reference_contacts_cadence_spm
+                .push(60.0 / mean(steps), r.cadence_steps_per_min);
+        }
         let inside =
             |start: f64, end: f64| start >= r.start_s - TOLERANCE_S && end <= r.end_s + TOLERANCE_S;
         let steps: Vec<f64> = a
@@ -549,6 +569,7 @@ fn evaluate_trial(reference: &Path, args: &EvalArgs) -> anyhow::Result<Vec<Trial
     if let Some(k) = args.step_factor {
         analyze.step_factor = k;
     }
+    let config = config(&analyze)?;
     let analysis = match &args.analyses {
         Some(dir) => {
             let path = dir.join(format!("{name}.json"));
@@ -558,7 +579,7 @@ fn evaluate_trial(reference: &Path, args: &EvalArgs) -> anyhow::Result<Vec<Trial
             .with_context(|| format!("{} is not JSON", path.display()))?;
             analysis_from_json(&v).with_context(|| path.display().to_string())?
         }
-        None => analyze_file(&imu, axes.as_ref(), None, &config(&analyze)?)?,
+        None => analyze_file(&imu, axes.as_ref(), None, &config)?,
     };
     let mut out = Vec::new();
     for system in ["INDIP", "Stereophoto"] {
@@ -576,7 +597,7 @@ fn evaluate_trial(reference: &Path, args: &EvalArgs) -> anyhow::Result<Vec<Trial
         out.push(TrialScore {
             trial: name.clone(),
             system: system.into(),
-            score: score(&analysis, &bouts),
+            score: score(&analysis, &bouts, config.parameters.max_step_s),
         });
     }
     Ok(out)
@@ -696,6 +717,12 @@ pub fn format_table(results: &[TrialScore]) -> String {
             f(all.wb_speed_mps.bias(), 3),
             f(all.wb_stride_length_m.mae(), 3),
             f(all.wb_stride_length_m.bias(), 3)
+        );
+        let _ = writeln!(
+            s,
+            "  {system}: the reference's own contacts summarised as our bouts are (steps up to the estimator's longest step, first and last left out): cadence MAE {} steps/min (bias {}) against its cadence (the mean over its strides of 120 / stride time): with no detection error at all, the two definitions of a bout's cadence differ by this much",
+            f(all.reference_contacts_cadence_spm.mae(), 1),
+            f(all.reference_contacts_cadence_spm.bias(), 1)
         );
         let _ = writeln!(
             s,

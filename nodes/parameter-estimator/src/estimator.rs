@@ -421,12 +421,7 @@ impl ParameterEstimator {
         // The bout spans its steps: a contact that begins no step (one that follows a pause
         // longer than a step) is not walking.
         let (start, end) = (first_step.start_s, last_step.end_s);
-        // Steady state: without the bout's first and last step (gait initiation and termination).
-        let steady: Vec<&Step> = if b.steps.len() >= 4 {
-            b.steps[1..b.steps.len() - 1].iter().collect()
-        } else {
-            b.steps.iter().collect()
-        };
+        let steady: Vec<&Step> = steady(&b.steps).iter().collect();
         let (first, last) = (steady[0].start_s, steady[steady.len() - 1].end_s);
         let steady_strides: Vec<&Stride> = b
             .strides
@@ -635,6 +630,16 @@ pub fn posture_change_deg(
     }
     angles.sort_by(f64::total_cmp);
     angles[angles.len() / 2]
+}
+
+/// A bout's steps in steady state: without its first and last step (gait initiation and
+/// termination) when it has four or more.
+pub fn steady<T>(steps: &[T]) -> &[T] {
+    if steps.len() >= 4 {
+        &steps[1..steps.len() - 1]
+    } else {
+        steps
+    }
 }
 
 /// The inverted pendulum's step length (Zijlstra & Hof 2003) for a pendulum of length `l` whose

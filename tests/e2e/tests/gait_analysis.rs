@@ -455,6 +455,15 @@ fn mobgap_lab_evaluation() {
         );
         assert!(cadence <= 3.3, "{system} Test5 cadence MAE {cadence}");
         assert!(length <= 0.10, "{system} Test5 stride length MAE {length}");
+        // The reference's own contacts through our bout summary: on steady straight walks the
+        // two definitions of cadence (steps per minute; the mean of 120 / stride time) agree to
+        // within a few steps/min, in the daily activities they part (measured 1.7 and 6.6 INDIP).
+        let straight = pooled_mae(system, "_Test5_", "reference_contacts_cadence_spm");
+        let daily = pooled_mae(system, "_Test11_", "reference_contacts_cadence_spm");
+        eprintln!(
+            "{system}: definitions of cadence differ by {straight:.1} (Test5), {daily:.1} (Test11)"
+        );
+        assert!(straight < 2.5 && daily > 4.0, "{straight} {daily}");
     }
 }
 
