@@ -318,6 +318,66 @@ pub struct TrialScore {
     pub trial: String,
     pub system: String,
     pub score: Score,
+    /// On the Stereophoto row of a trial that has both: Stereophoto against INDIP, matched as
+    /// ours are (what the two references themselves disagree by).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub references: Option<Agreement>,
+}
+
+/// One reference against the other (`Errors::push(stereophoto, indip)`).
+#[derive(Debug, Clone, Default, serde::Serialize)]
+pub struct Agreement {
+    pub stride_length_m: Errors,
+    pub bout_cadence_spm: Errors,
+    pub bout_speed_mps: Errors,
+    pub bout_stride_length_m: Errors,
+}
+
+impl Agreement {
+    fn add(&mut self, o: &Agreement) {
+        self.stride_length_m.add(&o.stride_length_m);
+        self.bout_cadence_spm.add(&o.bout_cadence_spm);
+        self.bout_speed_mps.add(&o.bout_speed_mps);
+        self.bout_stride_length_m.add(&o.bout_stride_length_m);
+    }
+}
+
+/// Stereophoto against INDIP: strides whose ends agree within the contacts' tolerance, and each
+/// INDIP bout against the Stereophoto bout that overlaps it most (as our bouts are matched).
+fn agreement(indip: &[RefBout], stereo: &[RefBout]) -> Agreement {
+    let mut g = Agreement::default();
+    let strides: Vec<&RefStride> = stereo.iter().flat_map(|b| &b.strides).collect();
+    for r in indip.iter().flat_map(|b| &b.strides) {
+        let (Some(start), Some(end)) = (r.start_s, r.end_s) else {
+            continue;
+        };
+        let near = |t: Option<f64>, u: f64| t.is_some_and(|t| (t - u).abs() <= TOLERANCE_S);
+        if let Some(o) = strides
+            .iter()
+            .find(|o| near(o.start_s, start) && near(o.end_s, end))
+        {
+            g.stride_length_m
+                .push(o.length_m.unwrap_or(f64::NAN), r.length_m);
+        }
+    }
+    for r in indip {
+        let overlap = |o: &RefBout| (o.end_s.min(r.end_s) - o.start_s.max(r.start_s)).max(0.0);
+        let Some(o) = stereo
+            .iter()
+            .filter(|o| overlap(o) > 0.0)
+            .max_by(|x, y| overlap(x).total_cmp(&overlap(y)))
+        else {
+            continue;
+        };
+        let value = |v: Option<f64>| v.unwrap_or(f64::NAN);
+        g.bout_cadence_spm
+            .push(value(o.cadence_steps_per_min), r.cadence_steps_per_min);
+        g.bout_speed_mps
+            .push(value(o.walking_speed_mps), r.walking_speed_mps);
+        g.bout_stride_length_m
+            .push(value(o.avg_stride_length_m), r.avg_stride_length_m);
+    }
+    g
 }
 
 fn parse_side(s: &str) -> Side {
@@ -582,6 +642,7 @@ fn evaluate_trial(reference: &Path, args: &EvalArgs) -> anyhow::Result<Vec<Trial
         None => analyze_file(&imu, axes.as_ref(), None, &config)?,
     };
     let mut out = Vec::new();
+    let mut by_system = Vec::new();
     for system in ["INDIP", "Stereophoto"] {
         let bouts: Vec<RefBout> = match json["systems"]
             .get(system)
@@ -598,7 +659,12 @@ fn evaluate_trial(reference: &Path, args: &EvalArgs) -> anyhow::Result<Vec<Trial
             trial: name.clone(),
             system: system.into(),
             score: score(&analysis, &bouts, config.parameters.max_step_s),
+            references: None,
         });
+        by_system.push(bouts);
+    }
+    if let ([indip, stereo], [_, stereo_row]) = (&by_system[..], &mut out[..]) {
+        stereo_row.references = Some(agreement(indip, stereo));
     }
     Ok(out)
 }
@@ -737,6 +803,36 @@ pub fn format_table(results: &[TrialScore]) -> String {
             f(1000.0 * mean(&all.initial_contacts.error_s), 0),
             all.bouts_matched,
             all.bouts_reference
+        );
+    }
+    // The two references against each other, matched as ours are: how far apart two gold
+    // standards already are.
+    let mut groups: Vec<(String, Agreement)> = tests
+        .iter()
+        .map(|t| (t.clone(), Agreement::default()))
+        .collect();
+    groups.push(("all".into(), Agreement::default()));
+    for r in results {
+        let Some(g) = &r.references else { continue };
+        for (test, total) in groups.iter_mut() {
+            if test == "all" || r.trial.split('_').nth(1) == Some(test.as_str()) {
+                total.add(g);
+            }
+        }
+    }
+    for (test, g) in groups
+        .iter()
+        .filter(|(_, g)| !g.bout_cadence_spm.errors.is_empty())
+    {
+        let _ = writeln!(
+            s,
+            "  Stereophoto against INDIP ({test}): stride length MAE {} m ({} strides); per bout cadence {} steps/min, walking speed {} m/s, stride length {} m ({} bouts)",
+            f(g.stride_length_m.mae(), 3),
+            g.stride_length_m.errors.len(),
+            f(g.bout_cadence_spm.mae(), 1),
+            f(g.bout_speed_mps.mae(), 3),
+            f(g.bout_stride_length_m.mae(), 3),
+            g.bout_cadence_spm.errors.len()
         );
     }
     let _ = writeln!(

@@ -465,6 +465,34 @@ fn mobgap_lab_evaluation() {
         );
         assert!(straight < 2.5 && daily > 4.0, "{straight} {daily}");
     }
+    // The two references against each other, on the trials that have both: every such trial's
+    // Stereophoto row carries them, and they differ by several centimetres per stride (0.063 m).
+    let rows = results.as_array().unwrap();
+    let both: Vec<&serde_json::Value> = rows
+        .iter()
+        .filter(|r| r.get("references").is_some())
+        .collect();
+    assert!(
+        both.len() >= 6 && both.iter().all(|r| r["system"] == "Stereophoto"),
+        "{} rows with both references",
+        both.len()
+    );
+    let strides: Vec<f64> = both
+        .iter()
+        .flat_map(|r| {
+            r["references"]["stride_length_m"]["errors"]
+                .as_array()
+                .unwrap()
+                .clone()
+        })
+        .map(|v| v.as_f64().unwrap().abs())
+        .collect();
+    let mae = strides.iter().sum::<f64>() / strides.len() as f64;
+    assert!(
+        strides.len() >= 100 && (0.03..0.10).contains(&mae),
+        "{} strides, MAE {mae}",
+        strides.len()
+    );
 }
 
 /// In a daily-activities trial (turns, shuffling) no two initial contacts are closer than the
