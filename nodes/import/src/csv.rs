@@ -20,7 +20,7 @@ pub struct CsvSample {
 #[derive(Debug, thiserror::Error)]
 pub enum CsvError {
     #[error(
-        "missing column(s) {missing}; an IMU CSV needs t_s, acc_x_mps2, acc_y_mps2, acc_z_mps2, gyr_x_rads, gyr_y_rads, gyr_z_rads (found: {found})"
+        "missing column(s) {missing}; an IMU CSV needs t_s, acc_x_mps2, acc_y_mps2, acc_z_mps2, gyr_x_rads, gyr_y_rads, gyr_z_rads (found: {found}); where the command has it, --fs HZ numbers the rows instead of t_s"
     )]
     MissingColumns { missing: String, found: String },
     #[error("line {line}: {reason}")]
@@ -176,7 +176,12 @@ const REF_Q: [&str; 4] = ["ref_q_w", "ref_q_x", "ref_q_y", "ref_q_z"];
 /// fails with the line number on anything malformed.
 pub struct CsvReader<R: Read> {
     records: csv::StringRecordsIntoIter<R>,
-    required: [usize; 7],
+    /// The t_s column; None when the rows are numbered instead.
+    time: Option<usize>,
+    /// acc_{x,y,z}, gyr_{x,y,z}.
+    imu: [usize; 6],
+    /// Rows numbered at this rate (row n at n / rate, skipped rows included).
+    numbered_hz: Option<f64>,
     mag: Option<[usize; 3]>,
     ref_q: Option<[usize; 4]>,
     movement: Option<usize>,
@@ -189,6 +194,17 @@ pub struct CsvReader<R: Read> {
 
 impl<R: Read> CsvReader<R> {
     pub fn new(input: R) -> Result<Self, CsvError> {
+        Self::open(input, None)
+    }
+
+    /// Numbers the rows at `fs` Hz instead of reading their time: row n (from 0, rows skipped
+    /// for a non-finite value included, so one bad row shifts no later sample) is at n / fs. The
+    /// t_s column is then not needed, and not read when present; its rate is not checked.
+    pub fn numbered(input: R, fs: f64) -> Result<Self, CsvError> {
+        Self::open(input, Some(fs))
+    }
+
+    fn open(input: R, numbered_hz: Option<f64>) -> Result<Self, CsvError> {
         let mut reader = csv::ReaderBuilder::new()
             .has_headers(true)
             .trim(csv::Trim::All)
@@ -201,7 +217,7 @@ impl<R: Read> CsvReader<R> {
         let missing: Vec<&str> = REQUIRED
             .iter()
             .copied()
-            .filter(|c| find(c).is_none())
+            .filter(|c| find(c).is_none() && !(*c == "t_s" && numbered_hz.is_some()))
             .collect();
         if !missing.is_empty() {
             return Err(CsvError::MissingColumns {
@@ -209,7 +225,8 @@ impl<R: Read> CsvReader<R> {
                 found: headers.iter().collect::<Vec<_>>().join(", "),
             });
         }
-        let required = REQUIRED.map(|c| find(c).unwrap_or_default());
+        let [_, imu @ ..] = REQUIRED.map(|c| find(c).unwrap_or_default());
+        let time = find("t_s").filter(|_| numbered_hz.is_none());
         let mag = match MAG.map(find) {
             [Some(x), Some(y), Some(z)] => Some([x, y, z]),
             _ => None,
@@ -220,12 +237,17 @@ impl<R: Read> CsvReader<R> {
         };
         Ok(CsvReader {
             records: reader.into_records(),
-            required,
+            time,
+            imu,
+            numbered_hz,
             mag,
             ref_q,
             movement: find("movement"),
             previous_t: None,
-            units: UnitCheck::default(),
+            units: UnitCheck {
+                any_rate: numbered_hz.is_some(),
+                ..UnitCheck::default()
+            },
             skipped_non_finite: 0,
             rows: 0,
         })
@@ -258,10 +280,13 @@ impl<R: Read> CsvReader<R> {
                 reason: format!("`{text}` is not a number"),
             })
         };
-        let v: Vec<f64> = self
-            .required
-            .iter()
-            .map(|&i| field(i))
+        let t = match (self.numbered_hz, self.time) {
+            (Some(fs), _) => self.rows.saturating_sub(1) as f64 / fs,
+            (None, Some(i)) => field(i)?,
+            (None, None) => f64::NAN,
+        };
+        let v: Vec<f64> = std::iter::once(Ok(t))
+            .chain(self.imu.iter().map(|&i| field(i)))
             .collect::<Result<_, _>>()?;
         let mag = match self.mag {
             Some(idx) => {
@@ -465,10 +490,29 @@ mod tests {
         assert!(err.to_string().contains("looks like nanoseconds"), "{err}");
         // Unless the caller numbers the samples at a rate of its own (--fs).
         let text = walk_timed(1e3);
-        let reader = CsvReader::new(text.as_bytes())
-            .unwrap()
-            .without_rate_check();
+        let reader = CsvReader::numbered(text.as_bytes(), 100.0).unwrap();
         assert_eq!(reader.filter(|s| s.is_ok()).count(), 3000);
+    }
+
+    /// `--fs`: row n is at n / fs, skipped rows counted, so a bad row shifts no later sample; no
+    /// t_s column is needed then (without `--fs` its absence is an error that names `--fs`).
+    #[test]
+    fn numbered_rows_keep_their_times_across_a_skipped_row() {
+        let text = "acc_x_mps2,acc_y_mps2,acc_z_mps2,gyr_x_rads,gyr_y_rads,gyr_z_rads\n\
+                    0,0,9.81,0,0,0\n0,0,9.81,0,0,0\n0,0,NaN,0,0,0\n0,0,9.81,0,0,0\n";
+        let reader = CsvReader::numbered(text.as_bytes(), 50.0).unwrap();
+        let times: Vec<f64> = reader.map(|s| s.unwrap().t_s).collect();
+        assert_eq!(times, [0.0, 0.02, 0.06]);
+        let err = CsvReader::new(text.as_bytes()).err().unwrap().to_string();
+        assert!(err.contains("t_s") && err.contains("--fs"), "{err}");
+        // A t_s column present is not read: the rows are numbered.
+        let with_time = "t_s,acc_x_mps2,acc_y_mps2,acc_z_mps2,gyr_x_rads,gyr_y_rads,gyr_z_rads\n\
+                         5,0,0,9.81,0,0,0\n7,0,0,9.81,0,0,0\n";
+        let times: Vec<f64> = CsvReader::numbered(with_time.as_bytes(), 10.0)
+            .unwrap()
+            .map(|s| s.unwrap().t_s)
+            .collect();
+        assert_eq!(times, [0.0, 0.1]);
     }
 
     #[test]

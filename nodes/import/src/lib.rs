@@ -30,8 +30,6 @@ pub use csv::{CsvError, CsvReader, CsvSample};
 pub struct SampleConverter {
     pub device: String,
     pub axes: Option<AxisMap>,
-    /// Sampling rate that overrides the file's t_s column.
-    pub fs_hz: Option<f64>,
     /// Unix-epoch ns of t_s = 0.
     pub start_ns: u64,
     next_index: u64,
@@ -46,11 +44,10 @@ fn vector(v: [f64; 3]) -> Vector3 {
 }
 
 impl SampleConverter {
-    pub fn new(device: &str, axes: Option<AxisMap>, fs_hz: Option<f64>, start_ns: u64) -> Self {
+    pub fn new(device: &str, axes: Option<AxisMap>, start_ns: u64) -> Self {
         SampleConverter {
             device: device.to_owned(),
             axes,
-            fs_hz,
             start_ns,
             next_index: 0,
         }
@@ -59,10 +56,8 @@ impl SampleConverter {
     pub fn convert(&mut self, sample: &CsvSample) -> ImuCalibrated {
         let index = self.next_index;
         self.next_index += 1;
-        let t_s = match self.fs_hz {
-            Some(fs) => index as f64 / fs,
-            None => sample.t_s,
-        };
+        // With --fs the reader numbered the rows.
+        let t_s = sample.t_s;
         let map = |v: [f64; 3]| match &self.axes {
             Some(axes) => axes.apply(v),
             None => v,
@@ -96,7 +91,8 @@ pub struct ImportArgs {
     /// Output recording (.mcap); written as OUT.part and renamed when complete
     #[arg(short, long, required_unless_present = "publish")]
     pub output: Option<PathBuf>,
-    /// Sampling rate in Hz: sample n is stamped n/fs (default: the file's t_s column)
+    /// Sampling rate in Hz: row n of the file is stamped n/fs, and no t_s column is needed
+    /// (default: the file's t_s column)
     #[arg(long)]
     pub fs: Option<f64>,
     /// Where each sensor axis points in the body (x forward, y left, z up), e.g. x=up,y=right,z=forward
@@ -170,13 +166,11 @@ fn parse_start(start: Option<&str>) -> anyhow::Result<u64> {
 
 fn open_csv(path: &Path, fs: Option<f64>) -> anyhow::Result<CsvReader<BufReader<File>>> {
     let file = File::open(path).with_context(|| format!("cannot open {}", path.display()))?;
-    let reader =
-        CsvReader::new(BufReader::new(file)).with_context(|| format!("{}", path.display()))?;
-    Ok(if fs.is_some() {
-        reader.without_rate_check()
-    } else {
-        reader
-    })
+    match fs {
+        Some(fs) => CsvReader::numbered(BufReader::new(file), fs),
+        None => CsvReader::new(BufReader::new(file)),
+    }
+    .with_context(|| format!("{}", path.display()))
 }
 
 /// Runs `gait import`.
@@ -251,7 +245,7 @@ pub fn import_to_mcap(
         ..Default::default()
     };
     let mut writer = RecordingWriter::create(output, &options)?;
-    let mut converter = SampleConverter::new(&args.device, args.axes, args.fs, start_ns);
+    let mut converter = SampleConverter::new(&args.device, args.axes, start_ns);
     let topic = keys::stream(&args.device, keys::IMU_CALIBRATED);
     let schema = ImuCalibrated::full_name();
     let mut stats = Stats::new();
@@ -318,7 +312,7 @@ async fn publish(args: &ImportArgs, start_ns: u64) -> anyhow::Result<ImportSumma
         .publisher::<ImuCalibrated>(keys::IMU_CALIBRATED)
         .await?;
     let _status = node.start_status().await?;
-    let mut converter = SampleConverter::new(&args.device, args.axes, args.fs, start_ns);
+    let mut converter = SampleConverter::new(&args.device, args.axes, start_ns);
     let mut pacer = Pacer::new(args.rate);
     let mut stats = Stats::new();
     let shutdown = gait_runtime::shutdown_signal();

@@ -69,10 +69,7 @@ pub fn stream_input(
         Vec3::new(v[0], v[1], v[2])
     };
     let mut read = InputSummary::default();
-    let mut emit = |mut s: InputSample, read: &mut InputSummary| {
-        if let Some(fs) = fs {
-            s.imu.t_s = read.samples as f64 / fs;
-        }
+    let mut emit = |s: InputSample, read: &mut InputSummary| {
         read.samples += 1;
         each(s);
     };
@@ -99,7 +96,10 @@ pub fn stream_input(
                     let stamp = m.stamp_ns().unwrap_or(0);
                     let t0 = *t0.get_or_insert(stamp);
                     let imu = ImuSample {
-                        t_s: stamp.saturating_sub(t0) as f64 * 1e-9,
+                        // --fs numbers the messages instead.
+                        t_s: fs.map_or(stamp.saturating_sub(t0) as f64 * 1e-9, |fs| {
+                            read.samples as f64 / fs
+                        }),
                         acc: v(m.acc_mps2),
                         gyr: v(m.gyr_radps),
                         mag: m.has_mag.then(|| v(m.mag_ut)),
@@ -136,11 +136,12 @@ pub fn stream_input(
     }
     let file =
         std::fs::File::open(path).with_context(|| format!("cannot open {}", path.display()))?;
-    let mut reader = gait_import::CsvReader::new(std::io::BufReader::with_capacity(1 << 20, file))
-        .with_context(|| path.display().to_string())?;
-    if fs.is_some() {
-        reader = reader.without_rate_check();
+    let buffered = std::io::BufReader::with_capacity(1 << 20, file);
+    let mut reader = match fs {
+        Some(fs) => gait_import::CsvReader::numbered(buffered, fs),
+        None => gait_import::CsvReader::new(buffered),
     }
+    .with_context(|| path.display().to_string())?;
     read.has_mag = reader.has_magnetometer();
     for sample in reader.by_ref() {
         let s = sample.with_context(|| path.display().to_string())?;
@@ -208,7 +209,7 @@ pub struct FilterArgs {
     /// BasicVQF magnetometer time constant, s
     #[arg(long, default_value_t = 9.0)]
     pub tau_mag: f64,
-    /// Sampling rate, Hz: the samples are taken as evenly spaced at this rate (offline: the input's time stamps are ignored; the node: the nominal rate) [default: from the time stamps]
+    /// Sampling rate, Hz: the samples are taken as evenly spaced at this rate (offline: the input's time stamps are ignored, row n of a CSV is at n / HZ and it needs no t_s column; the node: the nominal rate) [default: from the time stamps]
     #[arg(long)]
     pub fs: Option<f64>,
 }
