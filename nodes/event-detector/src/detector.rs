@@ -1,10 +1,10 @@
 //! The event-detector core: walking detection, initial and final contacts, left/right and turns
 //! from the pelvis's earth-frame vertical acceleration and yaw rate. Sans-IO and streaming: it
 //! decides the events of each 0.5 s interval once 2 s of samples after it have arrived (the
-//! look-ahead, the hop and up to 0.25 s from the impact's onset to its peak: 2.0–2.75 s), then holds a contact
-//! until the two after it are known, whose sides vote on its side; a live contact is published
-//! 2.0–6.85 s after it happened (mobgap-lab: median 3.6 s, 99th percentile 5.3 s), and the
-//! offline run (the same core fed the whole record) gives the same events.
+//! look-ahead, the hop and up to 0.25 s from the impact's onset to its peak: 2.0–2.75 s), then
+//! holds a contact until the two after it are known, whose sides vote on its side; a live
+//! contact is published 2.0–6.85 s after it happened (mobgap-lab: median 3.6 s, 99th percentile
+//! 5.3 s), and the offline run (the same core fed the whole record) gives the same events.
 //!
 //! Method (McCamley et al. 2012, with its parameters in seconds and adapted to the cadence as
 //! Caramia et al. 2019 propose): the vertical acceleration is smoothed with a Gaussian of σ = 10 %
