@@ -342,30 +342,56 @@ impl Agreement {
     }
 }
 
+/// The item whose span overlaps [start, end] most, and by how much, if any overlaps it.
+fn most_overlapping<T>(
+    items: impl IntoIterator<Item = T>,
+    span: impl Fn(&T) -> (f64, f64),
+    (start, end): (f64, f64),
+) -> Option<(T, f64)> {
+    items
+        .into_iter()
+        .map(|o| {
+            let (a, b) = span(&o);
+            let overlap = (b.min(end) - a.max(start)).max(0.0);
+            (o, overlap)
+        })
+        .filter(|(_, overlap)| *overlap > 0.0)
+        .max_by(|x, y| x.1.total_cmp(&y.1))
+}
+
+/// The item whose span has both ends within the contacts' tolerance of [start, end], the
+/// closest one.
+fn nearest_stride<T>(
+    items: impl IntoIterator<Item = T>,
+    span: impl Fn(&T) -> Option<(f64, f64)>,
+    (start, end): (f64, f64),
+) -> Option<T> {
+    let distance = |o: &T| {
+        span(o)
+            .filter(|(a, b)| (a - start).abs() <= TOLERANCE_S && (b - end).abs() <= TOLERANCE_S)
+            .map(|(a, b)| (a - start).abs() + (b - end).abs())
+    };
+    items
+        .into_iter()
+        .filter_map(|o| distance(&o).map(|d| (o, d)))
+        .min_by(|x, y| x.1.total_cmp(&y.1))
+        .map(|(o, _)| o)
+}
+
 /// Stereophoto against INDIP: strides whose ends agree within the contacts' tolerance, and each
 /// INDIP bout against the Stereophoto bout that overlaps it most (as our bouts are matched).
 fn agreement(indip: &[RefBout], stereo: &[RefBout]) -> Agreement {
     let mut g = Agreement::default();
-    let strides: Vec<&RefStride> = stereo.iter().flat_map(|b| &b.strides).collect();
+    let ends = |o: &&RefStride| o.start_s.zip(o.end_s);
     for r in indip.iter().flat_map(|b| &b.strides) {
-        let (Some(start), Some(end)) = (r.start_s, r.end_s) else {
-            continue;
-        };
-        let near = |t: Option<f64>, u: f64| t.is_some_and(|t| (t - u).abs() <= TOLERANCE_S);
-        if let Some(o) = strides
-            .iter()
-            .find(|o| near(o.start_s, start) && near(o.end_s, end))
-        {
+        let Some(span) = ends(&r) else { continue };
+        if let Some(o) = nearest_stride(stereo.iter().flat_map(|b| &b.strides), ends, span) {
             g.stride_length_m
                 .push(o.length_m.unwrap_or(f64::NAN), r.length_m);
         }
     }
     for r in indip {
-        let overlap = |o: &RefBout| (o.end_s.min(r.end_s) - o.start_s.max(r.start_s)).max(0.0);
-        let Some(o) = stereo
-            .iter()
-            .filter(|o| overlap(o) > 0.0)
-            .max_by(|x, y| overlap(x).total_cmp(&overlap(y)))
+        let Some((o, _)) = most_overlapping(stereo, |o| (o.start_s, o.end_s), (r.start_s, r.end_s))
         else {
             continue;
         };
@@ -480,16 +506,7 @@ fn score(a: &Analysis, bouts: &[RefBout], max_step_s: f64) -> Score {
         let (Some(start), Some(end)) = (r.start_s, r.end_s) else {
             continue;
         };
-        let m = strides
-            .iter()
-            .filter(|o| {
-                (o.start_s - start).abs() <= TOLERANCE_S && (o.end_s - end).abs() <= TOLERANCE_S
-            })
-            .min_by(|x, y| {
-                let dx = (x.start_s - start).abs() + (x.end_s - end).abs();
-                let dy = (y.start_s - start).abs() + (y.end_s - end).abs();
-                dx.total_cmp(&dy)
-            });
+        let m = nearest_stride(strides.iter(), |o| Some((o.start_s, o.end_s)), (start, end));
         if let Some(o) = m {
             s.stride_length_m.push(o.length_m, r.length_m);
             s.stride_duration_s.push(o.duration_s, r.duration_s);
@@ -534,17 +551,7 @@ fn score(a: &Analysis, bouts: &[RefBout], max_step_s: f64) -> Score {
             s.in_bout_speed_mps
                 .push(length / duration, r.walking_speed_mps);
         }
-        let best = a
-            .bouts
-            .iter()
-            .map(|o| {
-                (
-                    o,
-                    (o.end_s.min(r.end_s) - o.start_s.max(r.start_s)).max(0.0),
-                )
-            })
-            .filter(|(_, overlap)| *overlap > 0.0)
-            .max_by(|x, y| x.1.total_cmp(&y.1));
+        let best = most_overlapping(&a.bouts, |o| (o.start_s, o.end_s), (r.start_s, r.end_s));
         if let Some((o, overlap)) = best {
             // The same three errors of a matched bout, for either matching rule.
             let push = |[cadence, speed, length]: [&mut Errors; 3]| {
