@@ -118,7 +118,7 @@ pub fn analyze_file_with(
         pipeline = pipeline.keep_trace();
     }
     let mut i = 0u64;
-    stream_input(input, axes, fs, |s| {
+    let read = stream_input(input, axes, fs, |s| {
         pipeline.push(s.imu);
         i += 1;
         if i.is_multiple_of(100_000) {
@@ -126,7 +126,9 @@ pub fn analyze_file_with(
         }
     })?;
     bar.finish_and_clear();
-    Ok(pipeline.finish())
+    let mut analysis = pipeline.finish();
+    analysis.time_origin_s = read.time_origin_s;
+    Ok(analysis)
 }
 
 fn side(s: Side) -> &'static str {
@@ -263,6 +265,7 @@ pub fn write_json(
             "stance_percent": num(s.stance_percent), "swing_percent": num(100.0 - s.stance_percent),
             "step_time_cv_percent": num(s.step_time_cv), "n_turns": a.turns.len()}),
     )?;
+    map.serialize_entry("time_origin_s", &a.time_origin_s)?;
     map.serialize_entry("turns", &lazy(turns))?;
     map.end()?;
     Ok(())

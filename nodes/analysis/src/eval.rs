@@ -138,6 +138,10 @@ pub fn analysis_from_json(v: &serde_json::Value) -> anyhow::Result<Analysis> {
             pelvis: Vec::new(),
         });
     }
+    a.time_origin_s = v
+        .get("time_origin_s")
+        .and_then(|t| t.as_f64())
+        .unwrap_or(0.0);
     Ok(a)
 }
 
@@ -647,7 +651,9 @@ fn evaluate_trial(reference: &Path, args: &EvalArgs) -> anyhow::Result<Vec<Trial
             analysis_from_json(&v).with_context(|| path.display().to_string())?
         }
         None => analyze_file(&imu, axes.as_ref(), None, &config)?,
-    };
+    }
+    // The references are stamped on the CSV's own t_s.
+    .on_input_clock();
     let mut out = Vec::new();
     let mut by_system = Vec::new();
     for system in ["INDIP", "Stereophoto"] {

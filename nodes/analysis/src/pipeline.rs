@@ -22,6 +22,8 @@ pub struct AnalysisConfig {
 #[derive(Debug, Clone, Default, serde::Serialize)]
 pub struct Analysis {
     pub samples: usize,
+    /// The input's own time of t = 0 (its first sample): every time here counts from it.
+    pub time_origin_s: f64,
     pub duration_s: f64,
     pub events: Vec<GaitEvent>,
     pub turns: Vec<Turn>,
@@ -35,6 +37,38 @@ pub struct Analysis {
     pub detector: DetectorCounters,
     /// Bouts of contacts the parameter estimator left out, by reason.
     pub estimator: EstimatorCounters,
+}
+
+impl Analysis {
+    /// Every time moved onto the input's own clock (t + `time_origin_s`): to compare with a
+    /// reference stamped on the input's axis.
+    pub fn on_input_clock(mut self) -> Self {
+        let o = self.time_origin_s;
+        if o == 0.0 {
+            return self;
+        }
+        for e in &mut self.events {
+            e.t_s += o;
+            e.decided_at_s += o;
+        }
+        for t in &mut self.turns {
+            (t.start_s, t.end_s) = (t.start_s + o, t.end_s + o);
+        }
+        for s in &mut self.steps {
+            (s.start_s, s.end_s) = (s.start_s + o, s.end_s + o);
+        }
+        for s in &mut self.strides {
+            (s.start_s, s.end_s) = (s.start_s + o, s.end_s + o);
+        }
+        for b in &mut self.bouts {
+            (b.start_s, b.end_s) = (b.start_s + o, b.end_s + o);
+        }
+        for p in &mut self.trace {
+            p[0] += o;
+        }
+        self.time_origin_s = 0.0;
+        self
+    }
 }
 
 /// The pelvis's motion as the event detector and the estimator read it.

@@ -51,13 +51,17 @@ pub struct InputSummary {
     pub samples: u64,
     pub has_mag: bool,
     pub skipped_non_finite: u64,
+    /// The input's own time of its first sample, which the stream puts at t = 0: a CSV's first
+    /// `t_s` (0 with `fs`: row 0 is t = 0), a recording's first stamp in Unix seconds.
+    pub time_origin_s: f64,
 }
 
 /// [`read_input`] sample by sample, so memory does not grow with the input's length (a week at
 /// 100 Hz is 60 million samples): a CSV row by row, a recording's IMU messages put in time order
 /// through a window of 4 096–8 192 messages (a message later than that is passed on late: the
-/// event detector and the parameter estimator skip it, counted). An error part-way ends the
-/// stream with that error.
+/// event detector and the parameter estimator skip it, counted). Times count from the input's
+/// first sample (`InputSummary::time_origin_s`), so a log stamped in Unix time reads as one
+/// stamped from its start. An error part-way ends the stream with that error.
 pub fn stream_input(
     path: &Path,
     axes: Option<&AxisMap>,
@@ -94,7 +98,10 @@ pub fn stream_input(
                     };
                     read.has_mag |= m.has_mag;
                     let stamp = m.stamp_ns().unwrap_or(0);
-                    let t0 = *t0.get_or_insert(stamp);
+                    let t0 = *t0.get_or_insert_with(|| {
+                        read.time_origin_s = stamp as f64 * 1e-9;
+                        stamp
+                    });
                     let imu = ImuSample {
                         // --fs numbers the messages instead.
                         t_s: fs.map_or(stamp.saturating_sub(t0) as f64 * 1e-9, |fs| {
@@ -143,10 +150,13 @@ pub fn stream_input(
     }
     .with_context(|| path.display().to_string())?;
     read.has_mag = reader.has_magnetometer();
+    // Numbered rows start at 0 whether or not row 0 was readable.
+    let mut origin = fs.map(|_| 0.0);
     for sample in reader.by_ref() {
         let s = sample.with_context(|| path.display().to_string())?;
+        let origin = *origin.get_or_insert(s.t_s);
         let imu = ImuSample {
-            t_s: s.t_s,
+            t_s: s.t_s - origin,
             acc: map(s.acc_mps2),
             gyr: map(s.gyr_radps),
             mag: s.mag_ut.map(map),
@@ -159,6 +169,7 @@ pub fn stream_input(
         emit(sample, &mut read);
     }
     read.skipped_non_finite = reader.skipped_non_finite;
+    read.time_origin_s = origin.unwrap_or(0.0);
     if read.samples == 0 {
         bail!("{}: no samples", path.display());
     }
@@ -666,5 +677,28 @@ mod tests {
         for (i, s) in input.samples.iter().enumerate() {
             assert!((s.t_s - i as f64 * 0.01).abs() < 1e-9, "{i}: {}", s.t_s);
         }
+    }
+
+    #[test]
+    fn a_csv_stamped_in_unix_time_counts_from_its_first_row() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("unix.imu.csv");
+        let mut text =
+            String::from("t_s,acc_x_mps2,acc_y_mps2,acc_z_mps2,gyr_x_rads,gyr_y_rads,gyr_z_rads\n");
+        for i in 0..200 {
+            let t = 1_765_000_000.5 + i as f64 * 0.01;
+            text.push_str(&format!("{t:.3},0,0,9.81,0,0,0\n"));
+        }
+        std::fs::write(&path, text).unwrap();
+        let mut times = Vec::new();
+        let read = stream_input(&path, None, None, |s| times.push(s.imu.t_s)).unwrap();
+        assert_eq!(read.time_origin_s, 1_765_000_000.5);
+        assert_eq!(times.len(), 200);
+        for (i, t) in times.iter().enumerate() {
+            assert!((t - i as f64 * 0.01).abs() < 1e-6, "{i}: {t}");
+        }
+        // Numbered rows are at n / fs from row 0.
+        let read = stream_input(&path, None, Some(100.0), |_| {}).unwrap();
+        assert_eq!(read.time_origin_s, 0.0);
     }
 }

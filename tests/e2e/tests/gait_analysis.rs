@@ -358,6 +358,38 @@ fn resampled_csv(dir: &Path, fs: f64) -> std::path::PathBuf {
     path
 }
 
+/// A logger that stamps in Unix time: the analysis counts from the first sample (the contract's
+/// "seconds from the start of the input") and says where that was; `duration_s` is the input's.
+#[test]
+fn a_csv_stamped_in_unix_time_gives_the_same_walk_from_its_start() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string(repo().join(WALK_CSV)).unwrap();
+    let origin = 1_765_000_000.0;
+    let mut unix = format!("{}\n", text.lines().next().unwrap());
+    for line in text.lines().skip(1) {
+        let (t, rest) = line.split_once(',').unwrap();
+        unix += &format!("{:.4},{rest}\n", origin + t.parse::<f64>().unwrap());
+    }
+    let csv = dir.path().join("unix.imu.csv");
+    std::fs::write(&csv, unix).unwrap();
+    let plain = analyze_json(
+        &[&repo().join(WALK_CSV).to_string_lossy(), "--axes", AXES],
+        dir.path(),
+    );
+    let stamped = analyze_json(&[&csv.to_string_lossy(), "--axes", AXES], dir.path());
+    assert_eq!(plain["time_origin_s"], 0.0);
+    assert_eq!(stamped["time_origin_s"], origin);
+    let (a, b) = (contacts(&plain), contacts(&stamped));
+    assert!(!a.is_empty());
+    assert_eq!(a.len(), b.len(), "{a:?} vs {b:?}");
+    assert!(
+        a.iter().zip(&b).all(|(x, y)| (x - y).abs() < 1e-3),
+        "{a:?} vs {b:?}"
+    );
+    let d = |v: &serde_json::Value| v["duration_s"].as_f64().unwrap();
+    assert!((d(&plain) - d(&stamped)).abs() < 1e-3 && d(&plain) < 3600.0);
+}
+
 #[test]
 fn other_sampling_rates_give_the_same_walk() {
     let dir = tempfile::tempdir().unwrap();
