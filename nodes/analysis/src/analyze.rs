@@ -190,7 +190,7 @@ pub fn write_json(
     let bouts: BTreeSet<u64> = a.bouts.iter().map(|b| b.index).collect();
     let events =
         a.events.iter().filter(|e| bouts.contains(&e.bout)).map(
-            |e| json!({"t_s": e.t_s, "type": kind(e.kind), "side": side(e.side), "bout": e.bout}),
+            |e| json!({"t_s": e.t_s, "type": kind(e.kind), "side": side(e.side), "side_confidence": num(e.side_confidence), "bout": e.bout}),
         );
     let steps = a
         .steps
@@ -328,7 +328,7 @@ pub fn write_tables(a: &Analysis, dir: &Path) -> anyhow::Result<()> {
     };
     write_csv(
         &dir.join("events.csv"),
-        &["t_s", "type", "side", "bout"],
+        &["t_s", "type", "side", "side_confidence", "bout"],
         a.events
             .iter()
             .filter(|e| bouts.contains(&e.bout))
@@ -337,6 +337,7 @@ pub fn write_tables(a: &Analysis, dir: &Path) -> anyhow::Result<()> {
                     f(e.t_s),
                     kind(e.kind).into(),
                     side(e.side).into(),
+                    f(e.side_confidence),
                     e.bout.to_string(),
                 ]
             })

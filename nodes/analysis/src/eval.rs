@@ -79,6 +79,7 @@ pub fn analysis_from_json(v: &serde_json::Value) -> anyhow::Result<Analysis> {
             index: 0,
             step_period_s: 0.0,
             decided_at_s: 0.0,
+            side_confidence: f(&e, "side_confidence"),
         });
     }
     for s in list("steps") {

@@ -107,6 +107,9 @@ pub struct GaitEvent {
     pub step_period_s: f64,
     /// Time (of the samples) at which the event was decided.
     pub decided_at_s: f64,
+    /// Share of the side vote's weight that went to `side` (0.5–1; 0 while undecided): a
+    /// contact outvoted by its neighbours, or whose neighbours disagree, comes out near 0.5.
+    pub side_confidence: f64,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
@@ -264,6 +267,7 @@ pub struct EventDetector {
     chain: VecDeque<HeldContact>,
     /// Side of the last released contact: the final contact after it is the other foot's.
     last_side: Option<Side>,
+    last_side_confidence: f64,
     fc_candidates: Vec<(f64, f64)>,
     bout: u64,
     event_index: u64,
@@ -283,6 +287,7 @@ impl EventDetector {
             last_ic: None,
             chain: VecDeque::new(),
             last_side: None,
+            last_side_confidence: 0.0,
             fc_candidates: Vec::new(),
             bout: 0,
             event_index: 0,
@@ -540,6 +545,7 @@ impl EventDetector {
                         index: self.event_index,
                         step_period_s,
                         decided_at_s: now,
+                        side_confidence: 0.0,
                     });
                 }
                 t_s - last.t_s <= self.p.side_chain_steps * step_period_s
@@ -566,6 +572,7 @@ impl EventDetector {
                 index: self.event_index,
                 step_period_s,
                 decided_at_s: now,
+                side_confidence: 0.0,
             },
             fc,
             yaw_band,
@@ -588,28 +595,40 @@ impl EventDetector {
             }
             // Contacts of the same parity vote for their side, the others for the opposite one,
             // each with the weight of its evidence.
-            let vote: f64 = (i.saturating_sub(k)..(i + k + 1).min(n))
+            let (vote, weight) = (i.saturating_sub(k)..(i + k + 1).min(n))
                 .map(|j| {
                     let b = self.chain[j].yaw_band;
                     if (i + j) % 2 == 0 { b } else { -b }
                 })
-                .sum();
+                .fold((0.0, 0.0), |(v, w), b| (v + b, w + b.abs()));
             let h = &mut self.chain[i];
             h.released = true;
             let side = side_of(vote);
+            let confidence = if side == Side::Unknown {
+                0.0
+            } else {
+                0.5 + 0.5 * vote.abs() / weight
+            };
             if side != h.ic.side {
                 self.counters.sides_outvoted += 1;
             }
             if let Some(mut fc) = h.fc {
                 // After a contact of one foot, the other foot leaves the ground.
                 fc.side = self.last_side.map_or(Side::Unknown, Side::opposite);
+                fc.side_confidence = if fc.side == Side::Unknown {
+                    0.0
+                } else {
+                    self.last_side_confidence
+                };
                 fc.decided_at_s = now;
                 out.push(Detection::Event(fc));
             }
             h.ic.side = side;
+            h.ic.side_confidence = confidence;
             h.ic.decided_at_s = now;
             out.push(Detection::Event(h.ic));
             self.last_side = Some(side);
+            self.last_side_confidence = confidence;
         }
         if closed {
             self.chain.clear();
@@ -825,5 +844,44 @@ mod tests {
             .collect();
         use Side::*;
         assert_eq!(sides, [Right, Left, Right, Left, Left]);
+    }
+
+    #[test]
+    fn side_confidence_is_the_share_of_the_vote() {
+        let mut core = EventDetector::new(DetectorParams::default());
+        let mut out = Vec::new();
+        // Alternating contacts 0.55 s apart; the third one's own evidence is weak and wrong.
+        for i in 0..9 {
+            let t = 1.0 + 0.55 * i as f64;
+            let right = i % 2 == 0;
+            let band = match (i, right) {
+                (2, _) => -0.5,
+                (_, true) => 1.0,
+                (_, false) => -1.0,
+            };
+            core.initial_contact(t, band, 0.55, t, &mut out);
+        }
+        out.extend(core.finish());
+        let ics: Vec<GaitEvent> = out
+            .iter()
+            .filter_map(|d| match d {
+                Detection::Event(e) if e.kind == EventKind::InitialContact => Some(*e),
+                _ => None,
+            })
+            .collect();
+        assert_eq!(ics.len(), 9);
+        assert_eq!(ics[2].side, Side::Right, "outvoted");
+        // Its vote: 4 of the 4.5 weight less its own 0.5 against → 0.5 + 0.5 · 3.5 / 4.5.
+        assert!((ics[2].side_confidence - (0.5 + 0.5 * 3.5 / 4.5)).abs() < 1e-12);
+        for (i, e) in ics.iter().enumerate() {
+            assert!((0.5..=1.0).contains(&e.side_confidence), "{i}: {e:?}");
+            // Those that hear the disturbed contact (two either side) are less sure; the rest
+            // are unanimous.
+            if i <= 4 {
+                assert!(e.side_confidence < 1.0, "{i}: {e:?}");
+            } else {
+                assert_eq!(e.side_confidence, 1.0, "{i}");
+            }
+        }
     }
 }

@@ -75,7 +75,7 @@ impl Outputs {
                         } as i32,
                         side: side_message(e.side) as i32,
                         event_index: e.index,
-                        confidence: 1.0,
+                        confidence: e.side_confidence as f32,
                         detection_latency_s: e.decided_at_s - e.t_s,
                         method: "mccamley-onset".into(),
                         bout_index: e.bout,

@@ -752,6 +752,7 @@ mod tests {
             index: 0,
             step_period_s: 0.55,
             decided_at_s: t_s,
+            side_confidence: 1.0,
         }
     }
 

@@ -96,6 +96,7 @@ impl Wiring {
             index: m.event_index,
             step_period_s: 0.0,
             decided_at_s: 0.0,
+            side_confidence: f64::from(m.confidence),
         };
         let outputs = self.core.push_event(e);
         self.publish(outputs).await

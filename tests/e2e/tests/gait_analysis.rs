@@ -109,6 +109,15 @@ fn live_graph_gives_the_offline_analysis() {
         })
         .collect();
     assert_eq!(live_sides, offline_sides);
+    // And the same confidence in them (the message's float).
+    let live_confidence: Vec<f32> = live.iter().map(|e| e.confidence).collect();
+    let offline_confidence: Vec<f32> = offline["events"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|e| e["side_confidence"].as_f64().unwrap() as f32)
+        .collect();
+    assert_eq!(live_confidence, offline_confidence);
     let live_strides: Vec<Stride> = on_topic(&messages, "gait/lb01/strides")
         .iter()
         .map(|m| Stride::decode(m.data.as_slice()).unwrap())
@@ -194,6 +203,12 @@ fn the_json_and_csv_contract() {
         assert!(e["t_s"].is_f64());
         assert!(["initial_contact", "final_contact"].contains(&e["type"].as_str().unwrap()));
         assert!(["left", "right", "unknown"].contains(&e["side"].as_str().unwrap()));
+        let confidence = e["side_confidence"].as_f64().unwrap();
+        if e["side"] == "unknown" {
+            assert_eq!(confidence, 0.0, "{e}");
+        } else {
+            assert!((0.5..=1.0).contains(&confidence), "{e}");
+        }
     }
     let strides = a["strides"].as_array().unwrap();
     assert!(!strides.is_empty());
