@@ -3,7 +3,7 @@
 //! file (`gait-calibration/1`, JSON) the calibrator node loads.
 use std::path::PathBuf;
 
-use anyhow::{Context, bail};
+use anyhow::bail;
 use nalgebra::Vector3;
 use serde::Serialize;
 
@@ -186,12 +186,7 @@ pub fn run(args: &CalibrateArgs) -> anyhow::Result<CalibrationFile> {
     if file.verdict != "ok" {
         bail!("calibration rejected: {}", file.verdict);
     }
-    let mut tmp = args.output.as_os_str().to_owned();
-    tmp.push(".part");
-    std::fs::write(&tmp, serde_json::to_vec_pretty(&file)?)
-        .with_context(|| format!("cannot write {}", args.output.display()))?;
-    std::fs::rename(&tmp, &args.output)
-        .with_context(|| format!("cannot write {}", args.output.display()))?;
+    gait_runtime::files::write_atomically(&args.output, &serde_json::to_vec_pretty(&file)?)?;
     Ok(file)
 }
 

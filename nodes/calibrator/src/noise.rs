@@ -258,12 +258,12 @@ pub fn run(args: &NoiseArgs) -> anyhow::Result<BTreeMap<String, NoiseTerms>> {
             },
         );
     }
-    write_atomically(&args.json, &serde_json::to_vec_pretty(&report)?)?;
+    gait_runtime::files::write_atomically(&args.json, &serde_json::to_vec_pretty(&report)?)?;
     if let Some(plot) = &args.plot {
         crate::plot::allan_svg(plot, &series, &curves)?;
     }
     if let Some(model) = &args.model {
-        write_atomically(
+        gait_runtime::files::write_atomically(
             model,
             &serde_json::to_vec_pretty(&noise_model(fs, &series, &terms))?,
         )?;
@@ -300,12 +300,4 @@ fn noise_model(
         "madgwick_beta": gyr_sigma.map(|s| (0.75f64).sqrt() * s),
         "axes": terms,
     })
-}
-
-fn write_atomically(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
-    let mut tmp = path.as_os_str().to_owned();
-    tmp.push(".part");
-    std::fs::write(&tmp, bytes).with_context(|| format!("cannot write {}", path.display()))?;
-    std::fs::rename(&tmp, path).with_context(|| format!("cannot write {}", path.display()))?;
-    Ok(())
 }

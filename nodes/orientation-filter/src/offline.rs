@@ -1,6 +1,5 @@
 //! `gait orientation` (per-sample quaternions of a recording or CSV) and `gait orientation-eval`
 //! (errors against an optical reference, BROAD's metrics). Both run the node's core in process.
-use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, bail};
@@ -10,6 +9,7 @@ use crate::estimator::{
     AccRejection, Algorithm, Estimate, EstimatorConfig, ImuSample, OrientationEstimator,
 };
 use crate::quat::{self, Quat, Vec3};
+pub use gait_runtime::files::{write_atomically, write_atomically_with};
 
 /// Samples of an input, with the reference orientation and `movement` flag where the file has them.
 #[derive(Debug, Default)]
@@ -322,45 +322,6 @@ pub fn run(args: &OrientationArgs) -> anyhow::Result<String> {
     ))
 }
 
-pub fn write_atomically(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
-    write_atomically_with(path, |w| Ok(w.write_all(bytes)?))
-}
-
-/// Writes `path` through `write` (buffered) into a temporary file beside it, renamed into place
-/// only when everything was written: a failure leaves no half-written file, and no temporary one.
-pub fn write_atomically_with(
-    path: &Path,
-    write: impl FnOnce(&mut dyn Write) -> anyhow::Result<()>,
-) -> anyhow::Result<()> {
-    let dir = path
-        .parent()
-        .filter(|p| !p.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    let (tmp, file) = tempfile_in(dir)?;
-    let written = (|| {
-        let mut out = std::io::BufWriter::new(file);
-        write(&mut out)?;
-        out.into_inner().map_err(|e| e.into_error())?.sync_all()?;
-        std::fs::rename(&tmp, path)?;
-        anyhow::Ok(())
-    })()
-    .with_context(|| format!("cannot write {}", path.display()));
-    if written.is_err() {
-        let _ = std::fs::remove_file(&tmp);
-    }
-    written
-}
-
-fn tempfile_in(dir: &Path) -> anyhow::Result<(PathBuf, std::fs::File)> {
-    // Unique within the process too: files may be written from several threads at once.
-    static NEXT: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
-    let n = NEXT.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-    let path = dir.join(format!(".gait-{}-{n}.tmp", std::process::id()));
-    let file = std::fs::File::create(&path)
-        .with_context(|| format!("cannot create a file in {}", dir.display()))?;
-    Ok((path, file))
-}
-
 /// Errors of one run against the reference, BROAD's definitions, over the `movement` samples.
 #[derive(Debug, Clone, Copy, serde::Serialize)]
 pub struct Errors {
@@ -616,25 +577,6 @@ mod tests {
     use gait_schemas::time::timestamp_from_ns;
     use gait_schemas::v1::{Header, ImuCalibrated};
     use prost::Message;
-
-    /// A write that fails half-way leaves neither the file nor a temporary one, and an existing
-    /// file as it was.
-    #[test]
-    fn a_failed_write_leaves_no_half_written_file() {
-        let dir = tempfile::tempdir().unwrap();
-        let path = dir.path().join("a.json");
-        let failed = write_atomically_with(&path, |w| {
-            w.write_all(b"{\"half\": ")?;
-            anyhow::bail!("the analysis failed")
-        });
-        let message = format!("{:#}", failed.unwrap_err());
-        assert!(message.contains("cannot write") && message.contains("the analysis failed"));
-        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0);
-        write_atomically(&path, b"{}").unwrap();
-        assert!(write_atomically_with(&path, |_| anyhow::bail!("no")).is_err());
-        assert_eq!(std::fs::read(&path).unwrap(), b"{}");
-        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
-    }
 
     /// A recording whose IMU messages were logged slightly out of order (every pair swapped, as
     /// a burst can deliver them) is read in time order, one sample per message.

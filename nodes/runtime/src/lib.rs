@@ -5,12 +5,14 @@
 //! - [`Node`]: one Zenoh session per process, typed [`Publisher`]s and [`Inbox`]es (subscribers)
 //!   that stamp and check per-topic sequence numbers;
 //! - [`status`]: the 1 Hz `NodeStatus` heartbeat;
-//! - [`shutdown_signal`]: SIGINT / SIGTERM.
+//! - [`shutdown_signal`]: SIGINT / SIGTERM;
+//! - [`files`]: output files renamed into place only when complete.
 //!
 //! Key expressions are `gait/<device>/<stream>` ([`keys`]).
 
 pub mod bus;
 pub mod config;
+pub mod files;
 pub mod keys;
 pub mod pacing;
 pub mod status;
