@@ -76,7 +76,7 @@ pub fn read_series(input: &Path) -> anyhow::Result<(Vec<Series>, Vec<f64>)> {
     let file =
         std::fs::File::open(input).with_context(|| format!("cannot open {}", input.display()))?;
     // Any rate: a long static log for an Allan deviation may be decimated (e.g. to 1 Hz).
-    let reader = gait_import::CsvReader::new(std::io::BufReader::with_capacity(1 << 20, file))
+    let mut reader = gait_import::CsvReader::new(std::io::BufReader::with_capacity(1 << 20, file))
         .with_context(|| input.display().to_string())?
         .without_rate_check();
     let has_mag = reader.has_magnetometer();
@@ -101,7 +101,7 @@ pub fn read_series(input: &Path) -> anyhow::Result<(Vec<Series>, Vec<f64>)> {
         })
         .collect();
     let mut t = Vec::new();
-    for sample in reader {
+    for sample in reader.by_ref() {
         let s = sample.with_context(|| input.display().to_string())?;
         t.push(s.t_s);
         let mut values = s.acc_mps2.into_iter().chain(s.gyr_radps);
@@ -114,6 +114,15 @@ pub fn read_series(input: &Path) -> anyhow::Result<(Vec<Series>, Vec<f64>)> {
                 axis.values.push(v);
             }
         }
+    }
+    // The reader skips a row with a NaN; an Allan deviation would read the samples after it one
+    // period early.
+    if reader.skipped_non_finite > 0 {
+        bail!(
+            "{}: {} row(s) with NaN or infinite values; a noise characterisation needs a gap-free record",
+            input.display(),
+            reader.skipped_non_finite
+        );
     }
     Ok((series, t))
 }
@@ -195,6 +204,18 @@ fn rate_from_times(t: &[f64]) -> anyhow::Result<f64> {
     );
     let span = t[t.len() - 1] - t[0];
     anyhow::ensure!(span > 0.0, "the time stamps do not advance");
+    // A gap (lost samples) would be read as if the samples after it followed on.
+    let mut steps: Vec<f64> = t.windows(2).map(|w| w[1] - w[0]).collect();
+    steps.sort_by(f64::total_cmp);
+    let typical = steps[steps.len() / 2];
+    if let Some(w) = t.windows(2).find(|w| w[1] - w[0] > 1.5 * typical) {
+        bail!(
+            "{:.3} s without samples at t = {:.3} s (the record steps by {:.4} s); a noise characterisation needs a gap-free record (--fs HZ takes the samples as evenly spaced)",
+            w[1] - w[0],
+            w[0],
+            typical
+        );
+    }
     Ok((t.len() - 1) as f64 / span)
 }
 

@@ -11,6 +11,16 @@ fn no_output(path: &std::path::Path) {
         "{}.part was left behind",
         path.display()
     );
+    // Nor a temporary file of gait_runtime::files (".gait-PID-N.tmp" beside the output).
+    if let Some(dir) = path.parent().and_then(|d| std::fs::read_dir(d).ok()) {
+        for entry in dir.flatten() {
+            let name = entry.file_name().to_string_lossy().into_owned();
+            assert!(
+                !(name.starts_with(".gait-") && name.ends_with(".tmp")),
+                "{name} was left behind"
+            );
+        }
+    }
 }
 
 #[test]

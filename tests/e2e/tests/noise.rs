@@ -85,3 +85,46 @@ fn noise_refuses_records_it_cannot_characterise() {
     );
     assert!(!json.exists());
 }
+
+/// A row with a NaN (skipped by the CSV reader) or a gap in the time stamps would shift every
+/// later sample of the Allan series: refused, with what and where.
+#[test]
+fn noise_refuses_a_record_with_a_hole() {
+    let dir = tempfile::tempdir().unwrap();
+    let head = "t_s,acc_x_mps2,acc_y_mps2,acc_z_mps2,gyr_x_rads,gyr_y_rads,gyr_z_rads\n";
+    let rows = |skip: usize, nan: usize| {
+        let mut text = head.to_owned();
+        for i in (0..2000).filter(|i| *i != skip) {
+            let acc_z = if i == nan {
+                "NaN".to_owned()
+            } else {
+                format!("{}", 9.81 + 0.01 * ((i * 7919) % 13) as f64)
+            };
+            text += &format!("{},0,0,{acc_z},0.001,0,0\n", i as f64 * 0.01);
+        }
+        text
+    };
+    let json = dir.path().join("n.json");
+    let run = |name: &str, text: String| {
+        let csv = dir.path().join(name);
+        std::fs::write(&csv, text).unwrap();
+        gait(&[
+            "noise",
+            &csv.to_string_lossy(),
+            "--json",
+            &json.to_string_lossy(),
+        ])
+    };
+    assert_clean_failure(
+        &run("nan.imu.csv", rows(usize::MAX, 500)),
+        "1 row(s) with NaN",
+    );
+    assert!(!json.exists());
+    assert_clean_failure(
+        &run("gap.imu.csv", rows(500, usize::MAX)),
+        "s without samples at t = 4.990 s",
+    );
+    assert!(!json.exists());
+    let whole = run("whole.imu.csv", rows(usize::MAX, usize::MAX));
+    assert!(whole.status.success(), "{}", text(&whole));
+}
