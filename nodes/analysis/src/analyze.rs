@@ -199,7 +199,7 @@ pub fn write_json(
         .map(|s| json!({"start_s": s.start_s, "end_s": s.end_s, "side": side(s.side), "duration_s": s.duration_s,
             "length_m": num(s.length_m), "pelvis_excursion_m": num(s.excursion_m),
             "heading_change_deg": num(s.heading_change_deg), "bout": s.bout,
-            "in_turn": a.turns.iter().any(|t| t.start_s < s.end_s && t.end_s > s.start_s)}));
+            "in_turn": !a.turns_overlapping(s.start_s, s.end_s, false).is_empty()}));
     let strides = a
         .strides
         .iter()
@@ -217,7 +217,7 @@ pub fn write_json(
             "double_support_s": stat(&b.double_support_s), "step_time_cv_percent": num(b.step_time_cv_percent),
             "step_time_asymmetry_percent": num(b.step_time_asymmetry_percent),
             "step_length_asymmetry_percent": num(b.step_length_asymmetry_percent),
-            "turns": a.turns.iter().filter(|t| t.end_s >= b.start_s && t.start_s <= b.end_s).count(),
+            "turns": a.turns_overlapping(b.start_s, b.end_s, true).len(),
             "pelvis_cycle": b.pelvis.iter().map(|c| json!({"angle": c.angle, "side": c.side, "cycles": c.cycles,
                 "mean_deg": c.mean_deg.iter().map(|v| num(*v)).collect::<Vec<_>>(),
                 "sd_deg": c.sd_deg.iter().map(|v| num(*v)).collect::<Vec<_>>()})).collect::<Vec<_>>()})

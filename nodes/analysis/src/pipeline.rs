@@ -40,6 +40,27 @@ pub struct Analysis {
 }
 
 impl Analysis {
+    /// The turns overlapping `from`–`to` (`touching`: sharing an end counts). Turns come in time
+    /// order and do not overlap each other, so two binary searches find them: a week of steps
+    /// against a week of turns stays fast.
+    pub fn turns_overlapping(&self, from: f64, to: f64, touching: bool) -> &[Turn] {
+        let lo = self.turns.partition_point(|t| {
+            if touching {
+                t.end_s < from
+            } else {
+                t.end_s <= from
+            }
+        });
+        let hi = self.turns.partition_point(|t| {
+            if touching {
+                t.start_s <= to
+            } else {
+                t.start_s < to
+            }
+        });
+        &self.turns[lo..hi.max(lo)]
+    }
+
     /// Every time moved onto the input's own clock (t + `time_origin_s`): to compare with a
     /// reference stamped on the input's axis.
     pub fn on_input_clock(mut self) -> Self {

@@ -172,16 +172,22 @@ const REQUIRED: [&str; 7] = [
 const MAG: [&str; 3] = ["mag_x_ut", "mag_y_ut", "mag_z_ut"];
 const REF_Q: [&str; 4] = ["ref_q_w", "ref_q_x", "ref_q_y", "ref_q_z"];
 
+/// Where a row's time comes from.
+#[derive(Debug, Clone, Copy)]
+enum RowTime {
+    /// The t_s column (its index).
+    Column(usize),
+    /// Rows numbered at this rate (row n at n / rate, skipped rows included).
+    Numbered(f64),
+}
+
 /// Streaming reader: yields samples, skips (and counts) rows with a non-finite IMU value, and
 /// fails with the line number on anything malformed.
 pub struct CsvReader<R: Read> {
     records: csv::StringRecordsIntoIter<R>,
-    /// The t_s column; None when the rows are numbered instead.
-    time: Option<usize>,
+    time: RowTime,
     /// acc_{x,y,z}, gyr_{x,y,z}.
     imu: [usize; 6],
-    /// Rows numbered at this rate (row n at n / rate, skipped rows included).
-    numbered_hz: Option<f64>,
     mag: Option<[usize; 3]>,
     ref_q: Option<[usize; 4]>,
     movement: Option<usize>,
@@ -225,8 +231,8 @@ impl<R: Read> CsvReader<R> {
                 found: headers.iter().collect::<Vec<_>>().join(", "),
             });
         }
-        let [_, imu @ ..] = REQUIRED.map(|c| find(c).unwrap_or_default());
-        let time = find("t_s").filter(|_| numbered_hz.is_none());
+        let [t_s, imu @ ..] = REQUIRED.map(|c| find(c).unwrap_or_default());
+        let time = numbered_hz.map_or(RowTime::Column(t_s), RowTime::Numbered);
         let mag = match MAG.map(find) {
             [Some(x), Some(y), Some(z)] => Some([x, y, z]),
             _ => None,
@@ -239,7 +245,6 @@ impl<R: Read> CsvReader<R> {
             records: reader.into_records(),
             time,
             imu,
-            numbered_hz,
             mag,
             ref_q,
             movement: find("movement"),
@@ -280,10 +285,9 @@ impl<R: Read> CsvReader<R> {
                 reason: format!("`{text}` is not a number"),
             })
         };
-        let t = match (self.numbered_hz, self.time) {
-            (Some(fs), _) => self.rows.saturating_sub(1) as f64 / fs,
-            (None, Some(i)) => field(i)?,
-            (None, None) => f64::NAN,
+        let t = match self.time {
+            RowTime::Numbered(fs) => self.rows.saturating_sub(1) as f64 / fs,
+            RowTime::Column(i) => field(i)?,
         };
         let v: Vec<f64> = std::iter::once(Ok(t))
             .chain(self.imu.iter().map(|&i| field(i)))
