@@ -278,6 +278,12 @@ pub struct Score {
     /// steady state) against the reference's cadence: what of the bout cadence error is a
     /// difference of definition (the reference averages 120 / stride time over its strides).
     pub reference_contacts_cadence_spm: Errors,
+    /// Speeds of the reference's strides that have a stride of ours (found) and that have none
+    /// (missed), and a matched bout's speed against the reference's mean over only the strides
+    /// we found: how much of the bout speed error is the strides we miss.
+    pub found_stride_speeds_mps: Vec<f64>,
+    pub missed_stride_speeds_mps: Vec<f64>,
+    pub bout_speed_found_strides_mps: Errors,
     pub bouts_reference: usize,
     pub bouts_matched: usize,
     pub bouts_matched_wb: usize,
@@ -309,9 +315,17 @@ impl Score {
                 &mut self.reference_contacts_cadence_spm,
                 &o.reference_contacts_cadence_spm,
             ),
+            (
+                &mut self.bout_speed_found_strides_mps,
+                &o.bout_speed_found_strides_mps,
+            ),
         ] {
             a.add(b);
         }
+        self.found_stride_speeds_mps
+            .extend(&o.found_stride_speeds_mps);
+        self.missed_stride_speeds_mps
+            .extend(&o.missed_stride_speeds_mps);
         self.bouts_reference += o.bouts_reference;
         self.bouts_matched += o.bouts_matched;
         self.bouts_matched_wb += o.bouts_matched_wb;
@@ -512,6 +526,12 @@ fn score(a: &Analysis, bouts: &[RefBout], max_step_s: f64) -> Score {
             continue;
         };
         let m = nearest_stride(strides.iter(), |o| Some((o.start_s, o.end_s)), (start, end));
+        if let Some(v) = r.speed_mps.filter(|v| v.is_finite()) {
+            match m {
+                Some(_) => s.found_stride_speeds_mps.push(v),
+                None => s.missed_stride_speeds_mps.push(v),
+            }
+        }
         if let Some(o) = m {
             s.stride_length_m.push(o.length_m, r.length_m);
             s.stride_duration_s.push(o.duration_s, r.duration_s);
@@ -573,6 +593,21 @@ fn score(a: &Analysis, bouts: &[RefBout], max_step_s: f64) -> Score {
                     &mut s.wb_speed_mps,
                     &mut s.wb_stride_length_m,
                 ]);
+            }
+            let found: Vec<f64> = r
+                .strides
+                .iter()
+                .filter(|x| {
+                    x.start_s.zip(x.end_s).is_some_and(|span| {
+                        nearest_stride(strides.iter(), |o| Some((o.start_s, o.end_s)), span)
+                            .is_some()
+                    })
+                })
+                .filter_map(|x| x.speed_mps.filter(|v| v.is_finite()))
+                .collect();
+            if !found.is_empty() {
+                s.bout_speed_found_strides_mps
+                    .push(o.walking_speed_mps, Some(mean(&found)));
             }
             s.bouts_matched += 1;
             push([
@@ -784,6 +819,16 @@ pub fn format_table(results: &[TrialScore]) -> String {
             f(all.in_bout_speed_mps.bias(), 3),
             f(all.in_bout_stride_length_m.mae(), 3),
             f(all.in_bout_stride_length_m.bias(), 3)
+        );
+        let _ = writeln!(
+            s,
+            "  {system}: reference strides without a stride of ours: {} of {}, mean speed {} m/s (those we found: {} m/s); our bout speed against the reference's mean over only the strides we found: MAE {} m/s (bias {}): the rest of the bout speed error is the strides we miss",
+            all.missed_stride_speeds_mps.len(),
+            all.missed_stride_speeds_mps.len() + all.found_stride_speeds_mps.len(),
+            f(mean(&all.missed_stride_speeds_mps), 2),
+            f(mean(&all.found_stride_speeds_mps), 2),
+            f(all.bout_speed_found_strides_mps.mae(), 3),
+            f(all.bout_speed_found_strides_mps.bias(), 3)
         );
         let _ = writeln!(
             s,

@@ -441,6 +441,17 @@ fn other_sampling_rates_give_the_same_walk() {
     }
 }
 
+fn rows_of<'a>(
+    results: &'a serde_json::Value,
+    system: &'a str,
+) -> impl Iterator<Item = &'a serde_json::Value> {
+    results
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(move |r| r["system"] == system)
+}
+
 #[test]
 fn mobgap_lab_evaluation() {
     let Some(results) = evaluation_json("analyze-eval", "mobgap-lab") else {
@@ -512,6 +523,45 @@ fn mobgap_lab_evaluation() {
         );
         assert!(straight < 2.5 && daily > 4.0, "{straight} {daily}");
     }
+    // The reference strides we miss are the slow ones (turning, shuffling: 0.34 against 0.82 m/s
+    // INDIP), and against the reference's strides we found our bout speed is nearer (0.084 m/s,
+    // bias −0.035, against 0.101, +0.052).
+    let pooled = |key: &str| -> Vec<f64> {
+        rows_of(&results, "INDIP")
+            .flat_map(|r| r["score"][key].as_array().unwrap().clone())
+            .map(|v| v.as_f64().unwrap())
+            .collect()
+    };
+    let average = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+    let (missed, found) = (
+        pooled("missed_stride_speeds_mps"),
+        pooled("found_stride_speeds_mps"),
+    );
+    assert!(
+        missed.len() >= 30 && found.len() >= 80 && average(&missed) < 0.6 * average(&found),
+        "missed {} at {}, found {} at {}",
+        missed.len(),
+        average(&missed),
+        found.len(),
+        average(&found)
+    );
+    let bout_errors = |key: &str| -> Vec<f64> {
+        rows_of(&results, "INDIP")
+            .flat_map(|r| r["score"][key]["errors"].as_array().unwrap().clone())
+            .map(|v| v.as_f64().unwrap())
+            .collect()
+    };
+    let bias = |v: &[f64]| average(v);
+    let (all_strides, found_strides) = (
+        bout_errors("bout_speed_mps"),
+        bout_errors("bout_speed_found_strides_mps"),
+    );
+    assert!(
+        bias(&found_strides).abs() < bias(&all_strides).abs(),
+        "{} vs {}",
+        bias(&found_strides),
+        bias(&all_strides)
+    );
     // The two references against each other, on the trials that have both: every such trial's
     // Stereophoto row carries them, and they differ by several centimetres per stride (0.063 m).
     let rows = results.as_array().unwrap();
