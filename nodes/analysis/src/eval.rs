@@ -521,18 +521,13 @@ fn score(a: &Analysis, bouts: &[RefBout], max_step_s: f64) -> Score {
         .iter()
         .filter(|x| reported.contains(&x.bout))
         .collect();
+    let ours_near =
+        |span: (f64, f64)| nearest_stride(strides.iter(), |o| Some((o.start_s, o.end_s)), span);
     for r in bouts.iter().flat_map(|b| &b.strides) {
         let (Some(start), Some(end)) = (r.start_s, r.end_s) else {
             continue;
         };
-        let m = nearest_stride(strides.iter(), |o| Some((o.start_s, o.end_s)), (start, end));
-        if let Some(v) = r.speed_mps.filter(|v| v.is_finite()) {
-            match m {
-                Some(_) => s.found_stride_speeds_mps.push(v),
-                None => s.missed_stride_speeds_mps.push(v),
-            }
-        }
-        if let Some(o) = m {
+        if let Some(o) = ours_near((start, end)) {
             s.stride_length_m.push(o.length_m, r.length_m);
             s.stride_duration_s.push(o.duration_s, r.duration_s);
             s.stride_speed_mps.push(o.speed_mps, r.speed_mps);
@@ -541,6 +536,22 @@ fn score(a: &Analysis, bouts: &[RefBout], max_step_s: f64) -> Score {
         }
     }
     for r in bouts {
+        // The reference's stride speeds, found (a stride of ours matches) or missed.
+        let mut found = Vec::new();
+        for x in &r.strides {
+            let (Some(span), Some(v)) = (
+                x.start_s.zip(x.end_s),
+                x.speed_mps.filter(|v| v.is_finite()),
+            ) else {
+                continue;
+            };
+            if ours_near(span).is_some() {
+                found.push(v);
+            } else {
+                s.missed_stride_speeds_mps.push(v);
+            }
+        }
+        s.found_stride_speeds_mps.extend(&found);
         let contacts: Vec<f64> = r.initial_contacts.iter().filter_map(|c| c.t_s).collect();
         let steps: Vec<f64> = contacts
             .windows(2)
@@ -594,17 +605,6 @@ fn score(a: &Analysis, bouts: &[RefBout], max_step_s: f64) -> Score {
                     &mut s.wb_stride_length_m,
                 ]);
             }
-            let found: Vec<f64> = r
-                .strides
-                .iter()
-                .filter(|x| {
-                    x.start_s.zip(x.end_s).is_some_and(|span| {
-                        nearest_stride(strides.iter(), |o| Some((o.start_s, o.end_s)), span)
-                            .is_some()
-                    })
-                })
-                .filter_map(|x| x.speed_mps.filter(|v| v.is_finite()))
-                .collect();
             if !found.is_empty() {
                 s.bout_speed_found_strides_mps
                     .push(o.walking_speed_mps, Some(mean(&found)));
