@@ -23,6 +23,9 @@ pub const TOLERANCE_S: f64 = 0.25;
 /// Mobilise-D's walking-bout matching (mobgap `categorize_intervals`, Kirk et al. 2024): a
 /// detected bout matches a reference bout when their overlap is ≥ 80 % of each.
 pub const WB_OVERLAP: f64 = 0.8;
+/// A trial's contacts of one foot whose median lag between the two references is at least this
+/// are listed (a third of the contacts' tolerance: more than the references' usual spread).
+const SIDE_LAG_S: f64 = 0.05;
 
 #[derive(clap::Args, Debug, Clone)]
 pub struct EvalArgs {
@@ -245,6 +248,17 @@ impl Errors {
     }
 }
 
+/// The median of `x` (NaN when empty).
+fn median(x: &[f64]) -> f64 {
+    let mut v = x.to_vec();
+    v.sort_by(f64::total_cmp);
+    match v.len() {
+        0 => f64::NAN,
+        n if n % 2 == 1 => v[n / 2],
+        n => 0.5 * (v[n / 2 - 1] + v[n / 2]),
+    }
+}
+
 fn mean(x: &[f64]) -> f64 {
     if x.is_empty() {
         f64::NAN
@@ -346,6 +360,11 @@ pub struct TrialScore {
 /// One reference against the other (`Errors::push(stereophoto, indip)`).
 #[derive(Debug, Clone, Default, serde::Serialize)]
 pub struct Agreement {
+    /// Initial contacts of the left and the right foot, matched one to one within the tolerance
+    /// (s; Stereophoto − INDIP): a foot-worn reference may see one foot's landing later than
+    /// the cameras do (a foot that lands flat).
+    pub initial_contact_left_s: Errors,
+    pub initial_contact_right_s: Errors,
     pub stride_length_m: Errors,
     pub bout_cadence_spm: Errors,
     pub bout_speed_mps: Errors,
@@ -354,6 +373,8 @@ pub struct Agreement {
 
 impl Agreement {
     fn add(&mut self, o: &Agreement) {
+        self.initial_contact_left_s.add(&o.initial_contact_left_s);
+        self.initial_contact_right_s.add(&o.initial_contact_right_s);
         self.stride_length_m.add(&o.stride_length_m);
         self.bout_cadence_spm.add(&o.bout_cadence_spm);
         self.bout_speed_mps.add(&o.bout_speed_mps);
@@ -401,6 +422,23 @@ fn nearest_stride<T>(
 /// INDIP bout against the Stereophoto bout that overlaps it most (as our bouts are matched).
 fn agreement(indip: &[RefBout], stereo: &[RefBout]) -> Agreement {
     let mut g = Agreement::default();
+    let contacts = |bouts: &[RefBout]| -> Vec<(f64, Side)> {
+        bouts
+            .iter()
+            .flat_map(|b| &b.initial_contacts)
+            .filter_map(|c| c.t_s.map(|t| (t, parse_side(&c.side))))
+            .collect()
+    };
+    let (ci, cs) = (contacts(indip), contacts(stereo));
+    let times = |c: &[(f64, Side)]| c.iter().map(|x| x.0).collect::<Vec<_>>();
+    for (i, j) in match_times(&times(&cs), &times(&ci)) {
+        let errors = match ci[j].1 {
+            Side::Left => &mut g.initial_contact_left_s,
+            Side::Right => &mut g.initial_contact_right_s,
+            Side::Unknown => continue,
+        };
+        errors.push(cs[i].0, Some(ci[j].0));
+    }
     let ends = |o: &&RefStride| o.start_s.zip(o.end_s);
     for r in indip.iter().flat_map(|b| &b.strides) {
         let Some(span) = ends(&r) else { continue };
@@ -893,6 +931,53 @@ pub fn format_table(results: &[TrialScore]) -> String {
             f(g.bout_stride_length_m.mae(), 3),
             g.bout_cadence_spm.errors.len()
         );
+        let lag = |e: &Errors| -1000.0 * median(&e.errors);
+        let signed = |v: f64| {
+            if v.is_finite() {
+                format!("{v:+.0}")
+            } else {
+                "-".into()
+            }
+        };
+        let _ = writeln!(
+            s,
+            "  Stereophoto against INDIP ({test}): initial contacts timing MAE {} ms ({} contacts), median INDIP − Stereophoto {} ms (left), {} ms (right)",
+            f(
+                1000.0
+                    * mean(
+                        &g.initial_contact_left_s
+                            .errors
+                            .iter()
+                            .chain(&g.initial_contact_right_s.errors)
+                            .map(|e| e.abs())
+                            .collect::<Vec<_>>()
+                    ),
+                0
+            ),
+            g.initial_contact_left_s.errors.len() + g.initial_contact_right_s.errors.len(),
+            signed(lag(&g.initial_contact_left_s)),
+            signed(lag(&g.initial_contact_right_s))
+        );
+    }
+    // One foot whose contacts the two references put apart: the timing error against either
+    // reference there is theirs as much as ours.
+    for r in results {
+        let Some(g) = &r.references else { continue };
+        for (side, e) in [
+            ("left", &g.initial_contact_left_s),
+            ("right", &g.initial_contact_right_s),
+        ] {
+            let lag = -median(&e.errors);
+            if e.errors.len() >= 3 && lag.abs() >= SIDE_LAG_S {
+                let _ = writeln!(
+                    s,
+                    "  {}: INDIP's {side} contacts {} ms after Stereophoto's (median of {})",
+                    r.trial,
+                    f(1000.0 * lag, 0),
+                    e.errors.len()
+                );
+            }
+        }
     }
     let _ = writeln!(
         s,

@@ -590,6 +590,39 @@ fn mobgap_lab_evaluation() {
         "{} strides, MAE {mae}",
         strides.len()
     );
+    // Their contacts differ by about as much as ours differ from either (49 ms), and on the MS
+    // participant's straight walks INDIP puts the right foot's contacts > 0.1 s after the
+    // cameras do (the left foot's agree): a side-specific lag of one reference.
+    let lags = |row: &serde_json::Value, side: &str| -> Vec<f64> {
+        row["references"][format!("initial_contact_{side}_s")]["errors"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|v| -v.as_f64().unwrap())
+            .collect()
+    };
+    let all: Vec<f64> = both
+        .iter()
+        .flat_map(|r| [lags(r, "left"), lags(r, "right")].concat())
+        .collect();
+    let contact_mae = all.iter().map(|e| e.abs()).sum::<f64>() / all.len() as f64;
+    assert!(
+        all.len() >= 150 && (0.02..0.08).contains(&contact_mae),
+        "{} contacts, MAE {contact_mae}",
+        all.len()
+    );
+    let median = |mut v: Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    };
+    for trial in ["MS-001_Test5_Trial1", "MS-001_Test5_Trial2"] {
+        let row = both.iter().find(|r| r["trial"] == trial).unwrap();
+        let (left, right) = (median(lags(row, "left")), median(lags(row, "right")));
+        assert!(
+            right > 0.1 && left.abs() < 0.05,
+            "{trial}: INDIP − Stereophoto left {left}, right {right}"
+        );
+    }
 }
 
 /// In a daily-activities trial (turns, shuffling) no two initial contacts are closer than the
