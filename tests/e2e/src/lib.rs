@@ -312,3 +312,60 @@ pub fn csv_mapped(
     std::fs::write(path, out).expect("writing the CSV");
     path.to_path_buf()
 }
+
+/// An IMU CSV (`t_s`, 3 accelerometer, 3 gyroscope columns, evenly sampled) walked `factor`
+/// times slower along the same path, at the same sampling rate, written to `path`: the
+/// kinematic acceleration (each accelerometer column less its Gaussian low-pass of σ = 0.5 s,
+/// which keeps gravity and posture) scales by 1 / factor², the angular velocity by 1 / factor.
+/// The steps are as long as before and the cadence `factor` times lower (a first-order model:
+/// the tilt's oscillation in the low-pass is not rescaled).
+pub fn csv_slowed(source: &Path, path: &Path, factor: f64) -> PathBuf {
+    let text = std::fs::read_to_string(source)
+        .unwrap_or_else(|e| panic!("cannot read {}: {e}", source.display()));
+    let mut lines = text.lines();
+    let header = lines.next().expect("a header");
+    let rows: Vec<Vec<f64>> = lines
+        .map(|l| l.split(',').map(|x| x.parse().expect("a number")).collect())
+        .collect();
+    let n = rows.len();
+    let dt = (rows[n - 1][0] - rows[0][0]) / (n - 1) as f64;
+    let sigma = 0.5 / dt;
+    let half = (4.0 * sigma).ceil() as isize;
+    let mut scaled = rows.clone();
+    for col in 1..=3 {
+        for (i, row) in scaled.iter_mut().enumerate() {
+            let (mut sum, mut weight) = (0.0, 0.0);
+            for k in -half..=half {
+                let j = i as isize + k;
+                if (0..n as isize).contains(&j) {
+                    let w = (-((k * k) as f64) / (2.0 * sigma * sigma)).exp();
+                    sum += w * rows[j as usize][col];
+                    weight += w;
+                }
+            }
+            let low = sum / weight;
+            row[col] = low + (rows[i][col] - low) / (factor * factor);
+        }
+    }
+    for row in scaled.iter_mut() {
+        for v in &mut row[4..=6] {
+            *v /= factor;
+        }
+    }
+    let mut out = format!("{header}\n");
+    let samples = (((n - 1) as f64) * factor).floor() as usize + 1;
+    for k in 0..samples {
+        // Sample k of the slowed walk is the original's at k / factor (linear interpolation).
+        let x = k as f64 / factor;
+        let (i, w) = (
+            (x.floor() as usize).min(n - 2),
+            x - x.floor().min((n - 2) as f64),
+        );
+        let v: Vec<String> = (1..=6)
+            .map(|c| format!("{}", scaled[i][c] + w * (scaled[i + 1][c] - scaled[i][c])))
+            .collect();
+        out += &format!("{:.4},{}\n", k as f64 * dt, v.join(","));
+    }
+    std::fs::write(path, out).expect("writing the CSV");
+    path.to_path_buf()
+}

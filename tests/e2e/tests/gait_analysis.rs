@@ -441,6 +441,72 @@ fn other_sampling_rates_give_the_same_walk() {
     }
 }
 
+/// The same walk 1.5 times slower (the steps as long, the cadence 100 → 65 steps/min, as a slow
+/// patient's): the detector's parameters are in seconds and follow the cadence, so the steady
+/// walk's contacts are the original's × 1.5 and its strides as long. Only the walk's ends
+/// change: the slowed walk's gentler first and last steps fall below the walking threshold
+/// (an acceleration), and the false contact of gait initiation goes with them.
+#[test]
+fn a_walk_played_slower_gives_the_same_steps() {
+    let dir = tempfile::tempdir().unwrap();
+    let factor = 1.5;
+    let csv = csv_slowed(
+        &repo().join(WALK_CSV),
+        &dir.path().join("slow.imu.csv"),
+        factor,
+    );
+    let args = ["--axes", AXES, "--leg-length", "0.964"];
+    let original = analyze_json(
+        &[
+            &[repo().join(WALK_CSV).to_string_lossy().as_ref()],
+            &args[..],
+        ]
+        .concat(),
+        dir.path(),
+    );
+    let slowed = analyze_json(
+        &[&[csv.to_string_lossy().as_ref()], &args[..]].concat(),
+        dir.path(),
+    );
+    let expected: Vec<f64> = contacts(&original).iter().map(|t| t * factor).collect();
+    let got = contacts(&slowed);
+    let near = |t: f64, among: &[f64]| among.iter().any(|x| (x - t).abs() <= 0.05);
+    assert!(
+        got.iter().all(|&t| near(t, &expected)),
+        "{got:?} vs {expected:?}"
+    );
+    let kept = expected.iter().filter(|&&t| near(t, &got)).count();
+    assert!(kept + 2 >= expected.len(), "{got:?} vs {expected:?}");
+    // The same strides (by their start) are as long, to 5 %.
+    let strides = |a: &serde_json::Value| -> Vec<(f64, f64)> {
+        a["strides"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .filter_map(|s| Some((s["start_s"].as_f64()?, s["length_m"].as_f64()?)))
+            .collect()
+    };
+    let before = strides(&original);
+    let mut compared = 0;
+    for (start, length) in strides(&slowed) {
+        let Some((_, was)) = before
+            .iter()
+            .find(|(t, _)| (t * factor - start).abs() <= 0.05)
+        else {
+            continue;
+        };
+        compared += 1;
+        assert!(
+            (length / was - 1.0).abs() < 0.05,
+            "stride at {start} s: {length} m, was {was} m"
+        );
+    }
+    assert!(compared >= 6, "{compared} strides compared");
+    let cadence = |a: &serde_json::Value| a["bouts"][0]["cadence_steps_per_min"].as_f64().unwrap();
+    let ratio = cadence(&slowed) * factor / cadence(&original);
+    assert!((ratio - 1.0).abs() < 0.05, "cadence ratio {ratio}");
+}
+
 fn rows_of<'a>(
     results: &'a serde_json::Value,
     system: &'a str,
