@@ -206,8 +206,8 @@ fn rate_from_times(t: &[f64]) -> anyhow::Result<f64> {
     anyhow::ensure!(span > 0.0, "the time stamps do not advance");
     // A gap (lost samples) would be read as if the samples after it followed on.
     let mut steps: Vec<f64> = t.windows(2).map(|w| w[1] - w[0]).collect();
-    steps.sort_by(f64::total_cmp);
-    let typical = steps[steps.len() / 2];
+    let middle = steps.len() / 2;
+    let typical = *steps.select_nth_unstable_by(middle, f64::total_cmp).1;
     if let Some(w) = t.windows(2).find(|w| w[1] - w[0] > 1.5 * typical) {
         bail!(
             "{:.3} s without samples at t = {:.3} s (the record steps by {:.4} s); a noise characterisation needs a gap-free record (--fs HZ takes the samples as evenly spaced)",
