@@ -459,6 +459,21 @@ fn left_out(counts: &Value) -> String {
     )
 }
 
+/// How sure the contacts' sides are (a report from before the summary carried it: nothing).
+fn side_certainty(summary: &Value) -> String {
+    let (Some(sure), Some(unsure)) = (
+        summary["side_confidence_high_percent"].as_f64(),
+        summary["side_confidence_low_percent"].as_f64(),
+    ) else {
+        return String::new();
+    };
+    format!(
+        "<p>Sides: {sure:.0} % of the initial contacts sure (side confidence ≥ {}), {unsure:.0} % unsure (&lt; {}): check those before reading a left/right difference.</p>",
+        crate::analyze::SURE_SIDE,
+        crate::analyze::UNSURE_SIDE
+    )
+}
+
 /// The report's HTML.
 pub fn render(
     a: &Value,
@@ -502,7 +517,7 @@ section{{margin-top:22px}}svg{{max-width:100%;height:auto}}</style></head><body>
         num(f(s, "walking_time_s"), 1),
         s["n_turns"],
         s["n_steady_strides"],
-        left_out(&a["left_out_bouts"])
+        left_out(&a["left_out_bouts"]) + &side_certainty(s)
     );
     for n in NORMS {
         let v = f(s, n.key);

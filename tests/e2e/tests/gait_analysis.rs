@@ -210,6 +210,36 @@ fn the_json_and_csv_contract() {
             assert!((0.5..=1.0).contains(&confidence), "{e}");
         }
     }
+    // The summary says how sure the sides are: the share of the initial contacts at ≥ 0.95 and
+    // below 0.9, the printed table too.
+    let confidences: Vec<f64> = a["events"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|e| e["type"] == "initial_contact")
+        .map(|e| e["side_confidence"].as_f64().unwrap())
+        .collect();
+    let share = |keep: &dyn Fn(f64) -> bool| {
+        100.0 * confidences.iter().filter(|&&c| keep(c)).count() as f64 / confidences.len() as f64
+    };
+    let summary = &a["summary"];
+    assert_eq!(
+        summary["side_confidence_high_percent"].as_f64().unwrap(),
+        share(&|c| c >= 0.95)
+    );
+    assert_eq!(
+        summary["side_confidence_low_percent"].as_f64().unwrap(),
+        share(&|c| c < 0.9)
+    );
+    let printed = text(&gait(&["analyze", &csv.to_string_lossy(), "--axes", AXES]));
+    assert!(
+        printed.contains(&format!(
+            "sides: {:.0} % of the {} initial contacts sure",
+            share(&|c| c >= 0.95),
+            confidences.len()
+        )),
+        "{printed}"
+    );
     let strides = a["strides"].as_array().unwrap();
     assert!(!strides.is_empty());
     for s in strides {

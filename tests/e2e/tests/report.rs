@@ -29,6 +29,7 @@ fn report_of_a_recording_is_self_contained_and_renders() {
         "Left vs right",
         "<h2>Steps</h2>",
         "Bohannon",
+        "% unsure (&lt; 0.9)",
     ] {
         assert!(page.contains(section), "missing {section}");
     }
