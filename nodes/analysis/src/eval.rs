@@ -939,22 +939,13 @@ pub fn format_table(results: &[TrialScore]) -> String {
                 "-".into()
             }
         };
+        let mut both_feet = g.initial_contact_left_s.clone();
+        both_feet.add(&g.initial_contact_right_s);
         let _ = writeln!(
             s,
             "  Stereophoto against INDIP ({test}): initial contacts timing MAE {} ms ({} contacts), median INDIP − Stereophoto {} ms (left), {} ms (right)",
-            f(
-                1000.0
-                    * mean(
-                        &g.initial_contact_left_s
-                            .errors
-                            .iter()
-                            .chain(&g.initial_contact_right_s.errors)
-                            .map(|e| e.abs())
-                            .collect::<Vec<_>>()
-                    ),
-                0
-            ),
-            g.initial_contact_left_s.errors.len() + g.initial_contact_right_s.errors.len(),
+            f(1000.0 * both_feet.mae(), 0),
+            both_feet.errors.len(),
             signed(lag(&g.initial_contact_left_s)),
             signed(lag(&g.initial_contact_right_s))
         );
@@ -971,9 +962,10 @@ pub fn format_table(results: &[TrialScore]) -> String {
             if e.errors.len() >= 3 && lag.abs() >= SIDE_LAG_S {
                 let _ = writeln!(
                     s,
-                    "  {}: INDIP's {side} contacts {} ms after Stereophoto's (median of {})",
+                    "  {}: INDIP's {side} contacts {} ms {} Stereophoto's (median of {})",
                     r.trial,
-                    f(1000.0 * lag, 0),
+                    f(1000.0 * lag.abs(), 0),
+                    if lag > 0.0 { "after" } else { "before" },
                     e.errors.len()
                 );
             }
