@@ -357,10 +357,8 @@ pub fn csv_slowed(source: &Path, path: &Path, factor: f64) -> PathBuf {
     for k in 0..samples {
         // Sample k of the slowed walk is the original's at k / factor (linear interpolation).
         let x = k as f64 / factor;
-        let (i, w) = (
-            (x.floor() as usize).min(n - 2),
-            x - x.floor().min((n - 2) as f64),
-        );
+        let i = (x.floor() as usize).min(n - 2);
+        let w = x - i as f64;
         let v: Vec<String> = (1..=6)
             .map(|c| format!("{}", scaled[i][c] + w * (scaled[i + 1][c] - scaled[i][c])))
             .collect();
