@@ -4,8 +4,8 @@
 //!
 //! Matching: a detected contact and a reference contact match when they are within ±0.25 s
 //! (Mobilise-D's 0.5 s window centred on the reference), one to one, closest pairs first; only
-//! detections within a reference bout (±0.5 s) count, since the references annotate walking bouts
-//! only. A stride matches when its start and end contacts both match. A bout matches the
+//! detections within the span a reference bout annotates (its first to last contact of that kind,
+//! ±0.5 s) count, since the references annotate walking bouts only. A stride matches when its start and end contacts both match. A bout matches the
 //! reference bout it overlaps most; the Mobilise-D figures also count only bouts whose overlap is
 //! at least 80 % of both (`WB_OVERLAP`), as its published full-pipeline results do.
 use std::fmt::Write as _;
@@ -502,14 +502,30 @@ fn score_contacts(
     reference: &[Contact],
 ) -> Detection {
     let reported: std::collections::BTreeSet<u64> = a.bouts.iter().map(|b| b.index).collect();
+    // Each bout's span of annotated contacts of this kind: a reference bout runs from its first
+    // initial contact to its last, but its first final contact is the one after its second
+    // initial contact (the other foot's toe-off before it belongs to no stride of the bout and is
+    // never annotated), so a real toe-off there would count as a false one.
+    let spans: Vec<(f64, f64)> = bouts
+        .iter()
+        .filter_map(|b| {
+            let annotated = match kind {
+                EventKind::InitialContact => &b.initial_contacts,
+                EventKind::FinalContact => &b.final_contacts,
+            };
+            let times = annotated.iter().filter_map(|c| c.t_s);
+            let first = times.clone().min_by(f64::total_cmp)?;
+            Some((first, times.max_by(f64::total_cmp)?))
+        })
+        .collect();
     let ours: Vec<(f64, Side)> = a
         .events
         .iter()
         .filter(|e| e.kind == kind && reported.contains(&e.bout))
         .filter(|e| {
-            bouts
+            spans
                 .iter()
-                .any(|b| e.t_s >= b.start_s - 0.5 && e.t_s <= b.end_s + 0.5)
+                .any(|&(first, last)| e.t_s >= first - 0.5 && e.t_s <= last + 0.5)
         })
         .map(|e| (e.t_s, e.side))
         .collect();

@@ -586,6 +586,22 @@ fn mobgap_lab_evaluation() {
     assert!(lr >= 0.935, "L/R accuracy {lr}");
     // Regression floor (not the target): the pooled IC F1 this version reached, 0.80.
     assert!(f1 >= 0.78, "IC F1 {f1}");
+    // Final contacts on the straight walks: every annotated one found, and none of ours inside
+    // the annotated span without one (the toe-off between a bout's first two initial contacts,
+    // which the references never annotate, is not scored: it counted as 1-2 false ones a trial).
+    for system in ["INDIP", "Stereophoto"] {
+        for r in
+            rows_of(&results, system).filter(|r| r["trial"].as_str().unwrap().contains("Test5"))
+        {
+            let fc = &r["score"]["final_contacts"];
+            assert_eq!(fc["fn_"], 0, "{system} {}: {fc}", r["trial"]);
+            assert!(
+                fc["fp"].as_u64().unwrap() <= 1,
+                "{system} {}: {fc}",
+                r["trial"]
+            );
+        }
+    }
 
     // The straight walks (Test5) against both references: Mobilise-D's published lab figures for
     // cadence (3.3 steps/min) and stride length (0.10 m) per walking bout.
