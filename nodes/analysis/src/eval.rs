@@ -4,10 +4,11 @@
 //!
 //! Matching: a detected contact and a reference contact match when they are within ±0.25 s
 //! (Mobilise-D's 0.5 s window centred on the reference), one to one, closest pairs first; only
-//! detections within the span a reference bout annotates (its first to last contact of that kind,
-//! ±0.5 s) count, since the references annotate walking bouts only. A stride matches when its start and end contacts both match. A bout matches the
-//! reference bout it overlaps most; the Mobilise-D figures also count only bouts whose overlap is
-//! at least 80 % of both (`WB_OVERLAP`), as its published full-pipeline results do.
+//! detections within the span a reference bout annotates (its first to last contact of that
+//! kind, ±0.5 s) count, since the references annotate walking bouts only. A stride matches when
+//! its start and end contacts both match. A bout matches the reference bout it overlaps most;
+//! the Mobilise-D figures also count only bouts whose overlap is at least 80 % of both
+//! (`WB_OVERLAP`), as its published full-pipeline results do.
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
@@ -577,29 +578,26 @@ fn score(a: &Analysis, bouts: &[RefBout], max_step_s: f64) -> Score {
         .collect();
     let ours_near =
         |span: (f64, f64)| nearest_stride(strides.iter(), |o| Some((o.start_s, o.end_s)), span);
-    for r in bouts.iter().flat_map(|b| &b.strides) {
-        let (Some(start), Some(end)) = (r.start_s, r.end_s) else {
-            continue;
-        };
-        if let Some(o) = ours_near((start, end)) {
-            s.stride_length_m.push(o.length_m, r.length_m);
-            s.stride_duration_s.push(o.duration_s, r.duration_s);
-            s.stride_speed_mps.push(o.speed_mps, r.speed_mps);
-            s.stance_s.push(o.stance_s.unwrap_or(f64::NAN), r.stance_s);
-            s.swing_s.push(o.swing_s.unwrap_or(f64::NAN), r.swing_s);
-        }
-    }
     for r in bouts {
-        // The reference's stride speeds, found (a stride of ours matches) or missed.
+        // Each reference stride against ours, and its speed as found (a stride of ours matches)
+        // or missed.
         let mut found = Vec::new();
         for x in &r.strides {
-            let (Some(span), Some(v)) = (
-                x.start_s.zip(x.end_s),
-                x.speed_mps.filter(|v| v.is_finite()),
-            ) else {
+            let Some(span) = x.start_s.zip(x.end_s) else {
                 continue;
             };
-            if ours_near(span).is_some() {
+            let ours = ours_near(span);
+            if let Some(o) = ours {
+                s.stride_length_m.push(o.length_m, x.length_m);
+                s.stride_duration_s.push(o.duration_s, x.duration_s);
+                s.stride_speed_mps.push(o.speed_mps, x.speed_mps);
+                s.stance_s.push(o.stance_s.unwrap_or(f64::NAN), x.stance_s);
+                s.swing_s.push(o.swing_s.unwrap_or(f64::NAN), x.swing_s);
+            }
+            let Some(v) = x.speed_mps.filter(|v| v.is_finite()) else {
+                continue;
+            };
+            if ours.is_some() {
                 found.push(v);
             } else {
                 s.missed_stride_speeds_mps.push(v);

@@ -287,6 +287,18 @@ pub fn lab_walk_csv_mapped(
     csv_mapped(&repo().join("recordings/lab-walk.imu.csv"), path, f)
 }
 
+/// A numeric CSV's header line and rows.
+fn csv_rows(source: &Path) -> (String, Vec<Vec<f64>>) {
+    let text = std::fs::read_to_string(source)
+        .unwrap_or_else(|e| panic!("cannot read {}: {e}", source.display()));
+    let mut lines = text.lines();
+    let header = lines.next().expect("a header").to_owned();
+    let rows = lines
+        .map(|l| l.split(',').map(|x| x.parse().expect("a number")).collect())
+        .collect();
+    (header, rows)
+}
+
 /// An IMU CSV (`t_s`, 3 accelerometer, 3 gyroscope columns) with each row's vectors passed
 /// through `f`, written to `path`.
 pub fn csv_mapped(
@@ -294,15 +306,9 @@ pub fn csv_mapped(
     path: &Path,
     f: impl Fn([f64; 3], [f64; 3]) -> ([f64; 3], [f64; 3]),
 ) -> PathBuf {
-    let text = std::fs::read_to_string(source)
-        .unwrap_or_else(|e| panic!("cannot read {}: {e}", source.display()));
-    let mut lines = text.lines();
-    let mut out = format!("{}\n", lines.next().expect("a header"));
-    for line in lines {
-        let v: Vec<f64> = line
-            .split(',')
-            .map(|x| x.parse().expect("a number"))
-            .collect();
+    let (header, rows) = csv_rows(source);
+    let mut out = format!("{header}\n");
+    for v in rows {
         let (acc, gyr) = f([v[1], v[2], v[3]], [v[4], v[5], v[6]]);
         out += &format!(
             "{},{},{},{},{},{},{}\n",
@@ -320,15 +326,11 @@ pub fn csv_mapped(
 /// The steps are as long as before and the cadence `factor` times lower (a first-order model:
 /// the tilt's oscillation in the low-pass is not rescaled).
 pub fn csv_slowed(source: &Path, path: &Path, factor: f64) -> PathBuf {
-    let text = std::fs::read_to_string(source)
-        .unwrap_or_else(|e| panic!("cannot read {}: {e}", source.display()));
-    let mut lines = text.lines();
-    let header = lines.next().expect("a header");
-    let rows: Vec<Vec<f64>> = lines
-        .map(|l| l.split(',').map(|x| x.parse().expect("a number")).collect())
-        .collect();
+    let (header, rows) = csv_rows(source);
     let n = rows.len();
     let dt = (rows[n - 1][0] - rows[0][0]) / (n - 1) as f64;
+    // Smoothed here, not with the detector's own Gaussian: the test's input must not depend on
+    // the code under test.
     let sigma = 0.5 / dt;
     let half = (4.0 * sigma).ceil() as isize;
     let mut scaled = rows.clone();
