@@ -150,6 +150,17 @@ pub fn python_counts(path: &Path) -> Option<BTreeMap<String, u64>> {
     Some(serde_json::from_slice(&output.stdout).expect("checker prints JSON counts"))
 }
 
+/// The interpreter `GAIT_E2E_PYTHON` names when it imports `modules` (`"numpy, scipy"`), else
+/// `None`.
+pub fn python_with(modules: &str) -> Option<std::ffi::OsString> {
+    let python = std::env::var_os("GAIT_E2E_PYTHON")?;
+    let ok = Command::new(&python)
+        .args(["-c", &format!("import {modules}")])
+        .status()
+        .is_ok_and(|s| s.success());
+    ok.then_some(python)
+}
+
 /// A launch file in `dir` with the router on `port`.
 pub fn write_launch(dir: &Path, port: u16, nodes: &str) -> PathBuf {
     let path = dir.join("test.yaml");

@@ -93,15 +93,6 @@ fn the_node_gives_the_offline_estimates_and_a_pelvis_frame() {
     }
 }
 
-fn python_with(modules: &str) -> Option<std::ffi::OsString> {
-    let python = std::env::var_os("GAIT_E2E_PYTHON")?;
-    let ok = Command::new(&python)
-        .args(["-c", &format!("import {modules}")])
-        .status()
-        .is_ok_and(|s| s.success());
-    ok.then_some(python)
-}
-
 #[test]
 fn published_filters_agree_with_ahrs_and_vqf_run_now() {
     let Some(python) = python_with("ahrs, vqf") else {
