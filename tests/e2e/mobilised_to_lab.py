@@ -64,9 +64,10 @@ def participant(info):
         return getattr(info, k) if k in fields(info) else None
 
     aid = get("WalkingAid_01")
+    cm_to_m = lambda v: None if v is None or number(v) is None else float(v) / 100
     return {
-        "sensor_height_m": info.SensorHeight / 100,
-        "height_m": info.Height / 100,
+        "sensor_height_m": cm_to_m(get("SensorHeight")),
+        "height_m": cm_to_m(get("Height")),
         "weight_kg": get("Weight"),
         "handedness": {"L": "left", "R": "right"}.get(get("Handedness")),
         "foot_length_cm": get("FootSize"),

@@ -711,15 +711,25 @@ fn evaluate_trial(reference: &Path, args: &EvalArgs) -> anyhow::Result<Vec<Trial
     let text = text.replace(": NaN", ": null");
     let json: serde_json::Value = serde_json::from_str(&text)
         .with_context(|| format!("{} is not JSON", reference.display()))?;
-    let leg = json["participant"]["sensor_height_m"]
-        .as_f64()
-        .unwrap_or(0.9);
+    // The pendulum's leg length: the sensor's height, else from the body height (as `--height`).
+    let participant = &json["participant"];
+    let (leg_length, height) = match (
+        participant["sensor_height_m"].as_f64(),
+        participant["height_m"].as_f64(),
+    ) {
+        (Some(leg), _) => (Some(leg), None),
+        (None, Some(height)) => (None, Some(height)),
+        (None, None) => bail!(
+            "{}: the participant has neither sensor_height_m nor height_m (the leg length of the step-length model)",
+            reference.display()
+        ),
+    };
     let axes = (!args.infer_axes).then_some(args.axes);
     let mut analyze = AnalyzeArgs {
         input: imu.clone(),
         axes,
-        leg_length: Some(leg),
-        height: None,
+        leg_length,
+        height,
         step_factor: gait_parameter_estimator::EstimatorParams::default().step_length_factor,
         json: None,
         csv: None,

@@ -308,3 +308,35 @@ fn csv_with_time_in_milliseconds_is_refused() {
     ]);
     assert!(analyze.status.success(), "{}", text(&analyze));
 }
+
+#[test]
+fn evaluation_needs_a_leg_length() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::copy(
+        repo().join("recordings/lab-walk.imu.csv"),
+        dir.path().join("walk.imu.csv"),
+    )
+    .unwrap();
+    let reference = |participant: &str| {
+        let text = format!(
+            r#"{{"trial": "walk", "participant": {{{participant}}}, "systems": {{"INDIP": {{"walking_bouts": []}}}}}}"#
+        );
+        std::fs::write(dir.path().join("walk.reference.json"), text).unwrap();
+    };
+    let json = dir.path().join("eval.json");
+    let eval = || {
+        gait(&[
+            "analyze-eval",
+            &dir.path().to_string_lossy(),
+            "--json",
+            &json.to_string_lossy(),
+        ])
+    };
+    reference(r#""cohort": "HA""#);
+    assert_clean_failure(&eval(), "neither sensor_height_m nor height_m");
+    no_output(&json);
+    // The body height alone gives the leg length, as `gait analyze --height` does.
+    reference(r#""height_m": 1.7"#);
+    let out = eval();
+    assert!(out.status.success(), "{}", text(&out));
+}
