@@ -120,7 +120,7 @@ def bouts(standard, level):
         ]
         out.append({
             "start_s": at(wb.Start), "end_s": at(wb.End),
-            "n_strides": int(wb.NumberStrides),
+            "n_strides": None if number(wb.NumberStrides) is None else int(wb.NumberStrides),
             "cadence_steps_per_min": number(wb.Cadence),
             "walking_speed_mps": number(wb.WalkingSpeed),
             "avg_stride_length_m": number(wb.AverageStrideLength),
