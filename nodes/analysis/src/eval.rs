@@ -289,6 +289,11 @@ pub struct Score {
     pub wb_cadence_spm: Errors,
     pub wb_speed_mps: Errors,
     pub wb_stride_length_m: Errors,
+    /// Mobilise-D's "combined" evaluation: per trial, the median over our bouts against the
+    /// median over the reference's (one pair per trial; no bout matching).
+    pub trial_cadence_spm: Errors,
+    pub trial_speed_mps: Errors,
+    pub trial_stride_length_m: Errors,
     /// The reference's own contacts summarised as our bouts are (steps up to `max_step_s`, the
     /// steady state) against the reference's cadence: what of the bout cadence error is a
     /// difference of definition (the reference averages 120 / stride time over its strides).
@@ -326,6 +331,9 @@ impl Score {
             (&mut self.wb_cadence_spm, &o.wb_cadence_spm),
             (&mut self.wb_speed_mps, &o.wb_speed_mps),
             (&mut self.wb_stride_length_m, &o.wb_stride_length_m),
+            (&mut self.trial_cadence_spm, &o.trial_cadence_spm),
+            (&mut self.trial_speed_mps, &o.trial_speed_mps),
+            (&mut self.trial_stride_length_m, &o.trial_stride_length_m),
             (
                 &mut self.reference_contacts_cadence_spm,
                 &o.reference_contacts_cadence_spm,
@@ -669,6 +677,35 @@ fn score(a: &Analysis, bouts: &[RefBout], max_step_s: f64) -> Score {
             ]);
         }
     }
+    // The trial's medians: NaN (no pair) when either side has no value.
+    let median_of = |values: Vec<Option<f64>>| {
+        let v: Vec<f64> = values
+            .into_iter()
+            .flatten()
+            .filter(|x| x.is_finite())
+            .collect();
+        (!v.is_empty()).then(|| median(&v))
+    };
+    let trial = |ours: Vec<f64>, reference: Vec<Option<f64>>, errors: &mut Errors| {
+        if let Some(o) = median_of(ours.into_iter().map(Some).collect()) {
+            errors.push(o, median_of(reference));
+        }
+    };
+    trial(
+        a.bouts.iter().map(|o| o.cadence_steps_per_min).collect(),
+        bouts.iter().map(|r| r.cadence_steps_per_min).collect(),
+        &mut s.trial_cadence_spm,
+    );
+    trial(
+        a.bouts.iter().map(|o| o.walking_speed_mps).collect(),
+        bouts.iter().map(|r| r.walking_speed_mps).collect(),
+        &mut s.trial_speed_mps,
+    );
+    trial(
+        a.bouts.iter().map(|o| o.stride_length_m.mean).collect(),
+        bouts.iter().map(|r| r.avg_stride_length_m).collect(),
+        &mut s.trial_stride_length_m,
+    );
     s
 }
 
@@ -904,6 +941,17 @@ pub fn format_table(results: &[TrialScore]) -> String {
             f(all.wb_speed_mps.bias(), 3),
             f(all.wb_stride_length_m.mae(), 3),
             f(all.wb_stride_length_m.bias(), 3)
+        );
+        let _ = writeln!(
+            s,
+            "  {system}: per trial (Mobilise-D's combined evaluation: the median over a trial's bouts, ours against the reference's; {} trials): cadence MAE {} steps/min (bias {}), walking speed MAE {} m/s (bias {}), stride length MAE {} m (bias {})",
+            all.trial_cadence_spm.errors.len(),
+            f(all.trial_cadence_spm.mae(), 1),
+            f(all.trial_cadence_spm.bias(), 1),
+            f(all.trial_speed_mps.mae(), 3),
+            f(all.trial_speed_mps.bias(), 3),
+            f(all.trial_stride_length_m.mae(), 3),
+            f(all.trial_stride_length_m.bias(), 3)
         );
         let _ = writeln!(
             s,

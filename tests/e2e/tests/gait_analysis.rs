@@ -737,6 +737,86 @@ fn mobgap_lab_evaluation() {
     }
 }
 
+/// Mobilise-D's combined evaluation (`trial_*` of `gait analyze-eval`): per trial, the median of
+/// the bouts' cadence, speed and stride length of `gait analyze`'s JSON against the median of the
+/// reference's bouts, one pair per trial.
+#[test]
+fn the_combined_evaluation_compares_each_trial_by_its_bouts_medians() {
+    let Some(results) = evaluation_json("analyze-eval", "mobgap-lab") else {
+        return;
+    };
+    let Some(csv) = shared_data("mobgap-lab/MS-001_Test11_Trial1.imu.csv") else {
+        return;
+    };
+    let reference: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(csv.with_file_name("MS-001_Test11_Trial1.reference.json"))
+            .unwrap()
+            .replace(": NaN", ": null"),
+    )
+    .unwrap();
+    let leg = reference["participant"]["sensor_height_m"].to_string();
+    let dir = tempfile::tempdir().unwrap();
+    let a = analyze_json(
+        &[&csv.to_string_lossy(), "--axes", AXES, "--leg-length", &leg],
+        dir.path(),
+    );
+    let median = |mut v: Vec<f64>| {
+        v.retain(|x| x.is_finite());
+        v.sort_by(f64::total_cmp);
+        let n = v.len();
+        assert!(n > 0);
+        if n % 2 == 1 {
+            v[n / 2]
+        } else {
+            0.5 * (v[n / 2 - 1] + v[n / 2])
+        }
+    };
+    let values = |bouts: &serde_json::Value, key: &str| -> Vec<f64> {
+        bouts
+            .as_array()
+            .unwrap()
+            .iter()
+            .filter_map(|b| b[key].as_f64())
+            .collect()
+    };
+    for system in ["INDIP", "Stereophoto"] {
+        let row = rows_of(&results, system)
+            .find(|r| r["trial"] == "MS-001_Test11_Trial1")
+            .unwrap();
+        let bouts = &reference["systems"][system]["walking_bouts"];
+        for (key, ours, theirs) in [
+            (
+                "trial_cadence_spm",
+                values(&a["bouts"], "cadence_steps_per_min"),
+                values(bouts, "cadence_steps_per_min"),
+            ),
+            (
+                "trial_speed_mps",
+                values(&a["bouts"], "walking_speed_mps"),
+                values(bouts, "walking_speed_mps"),
+            ),
+            (
+                "trial_stride_length_m",
+                values(&a["bouts"], "stride_length_m"),
+                values(bouts, "avg_stride_length_m"),
+            ),
+        ] {
+            let scored = &row["score"][key]["errors"];
+            assert_eq!(
+                scored.as_array().unwrap().len(),
+                1,
+                "{system} {key}: {scored}"
+            );
+            let expected = median(ours) - median(theirs);
+            let got = scored[0].as_f64().unwrap();
+            assert!(
+                (got - expected).abs() < 1e-9,
+                "{system} {key}: {got} vs {expected}"
+            );
+        }
+    }
+}
+
 /// In a daily-activities trial (turns, shuffling) no two initial contacts are closer than the
 /// shortest step the detector allows (`min_step_s`, 0.3 s): before, each interval's own smoothing
 /// found a peak at an interval's edge again, 12 such pairs in the three Test11 trials (8 in this
