@@ -39,7 +39,10 @@ AXES = ("x = inferior->superior (up), y = medio-lateral, z = posterior->anterior
 
 
 def load(path):
-    return sio.loadmat(str(path), squeeze_me=True, struct_as_record=False, mat_dtype=True)
+    try:
+        return sio.loadmat(str(path), squeeze_me=True, struct_as_record=False, mat_dtype=True)
+    except (OSError, ValueError, NotImplementedError, sio.matlab.MatReadError) as e:
+        raise ValueError(f"not a readable Matlab file ({e})") from e
 
 
 def fields(s):
@@ -92,13 +95,18 @@ def bouts(standard, level):
     def at_sample(k):
         return None if number(k) is None else round((float(k) - 1) / fs, 6)
 
+    def same_length(what, *columns):
+        if len({len(c) for c in columns}) > 1:
+            raise ValueError(f"{level} at {wb.Start} s: {what} of different lengths {[len(c) for c in columns]}")
+        return columns
+
     out = []
     for wb in as_list(getattr(standard, level, [])):
         if not fields(wb):
             continue
         contacts = lambda ev, lr: [
             {"t_s": at(t), "side": str(s).lower()}
-            for t, s in zip(as_list(getattr(wb, ev)), as_list(getattr(wb, lr)))
+            for t, s in zip(*same_length(f"{ev} and {lr}", as_list(getattr(wb, ev)), as_list(getattr(wb, lr))))
         ]
         ics = np.asarray(wb.Stride_InitialContacts, dtype=float).reshape(-1, 2)
         # INDIP gives a stride's contacts as samples, Stereophoto as seconds: whichever reading puts
@@ -116,7 +124,7 @@ def bouts(standard, level):
             {"start_s": at_sample(a), "end_s": at_sample(b),
              "length_m": length, "duration_s": duration, "speed_mps": speed, "stance_s": stance,
              "swing_s": swing}
-            for (a, b), length, duration, speed, stance, swing in zip(ics, *columns)
+            for (a, b), length, duration, speed, stance, swing in zip(*same_length("the stride columns", ics, *columns))
         ]
         out.append({
             "start_s": at(wb.Start), "end_s": at(wb.End),
@@ -193,7 +201,11 @@ def main():
     for data_mat in files:
         if not data_mat.with_name("infoForAlgo.mat").is_file():
             sys.exit(f"error: {data_mat} has no infoForAlgo.mat beside it (the participant's height and sensor height)")
-        for name in convert(data_mat, a.out, level):
+        try:
+            names = convert(data_mat, a.out, level)
+        except (ValueError, AttributeError, KeyError) as e:
+            sys.exit(f"error: {data_mat}: {e}")
+        for name in names:
             print(name)
 
 
