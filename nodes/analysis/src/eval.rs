@@ -677,35 +677,39 @@ fn score(a: &Analysis, bouts: &[RefBout], max_step_s: f64) -> Score {
             ]);
         }
     }
-    // The trial's medians: NaN (no pair) when either side has no value.
-    let median_of = |values: Vec<Option<f64>>| {
-        let v: Vec<f64> = values
-            .into_iter()
-            .flatten()
-            .filter(|x| x.is_finite())
-            .collect();
+    // The trial's medians over the finite values of each side; no pair when a side has none.
+    let median_of = |v: Vec<f64>| {
+        let v: Vec<f64> = v.into_iter().filter(|x| x.is_finite()).collect();
         (!v.is_empty()).then(|| median(&v))
     };
-    let trial = |ours: Vec<f64>, reference: Vec<Option<f64>>, errors: &mut Errors| {
-        if let Some(o) = median_of(ours.into_iter().map(Some).collect()) {
+    let missing = |v: Option<f64>| v.unwrap_or(f64::NAN);
+    for (ours, reference, errors) in [
+        (
+            a.bouts.iter().map(|o| o.cadence_steps_per_min).collect(),
+            bouts
+                .iter()
+                .map(|r| missing(r.cadence_steps_per_min))
+                .collect(),
+            &mut s.trial_cadence_spm,
+        ),
+        (
+            a.bouts.iter().map(|o| o.walking_speed_mps).collect(),
+            bouts.iter().map(|r| missing(r.walking_speed_mps)).collect(),
+            &mut s.trial_speed_mps,
+        ),
+        (
+            a.bouts.iter().map(|o| o.stride_length_m.mean).collect(),
+            bouts
+                .iter()
+                .map(|r| missing(r.avg_stride_length_m))
+                .collect(),
+            &mut s.trial_stride_length_m,
+        ),
+    ] {
+        if let Some(o) = median_of(ours) {
             errors.push(o, median_of(reference));
         }
-    };
-    trial(
-        a.bouts.iter().map(|o| o.cadence_steps_per_min).collect(),
-        bouts.iter().map(|r| r.cadence_steps_per_min).collect(),
-        &mut s.trial_cadence_spm,
-    );
-    trial(
-        a.bouts.iter().map(|o| o.walking_speed_mps).collect(),
-        bouts.iter().map(|r| r.walking_speed_mps).collect(),
-        &mut s.trial_speed_mps,
-    );
-    trial(
-        a.bouts.iter().map(|o| o.stride_length_m.mean).collect(),
-        bouts.iter().map(|r| r.avg_stride_length_m).collect(),
-        &mut s.trial_stride_length_m,
-    );
+    }
     s
 }
 
