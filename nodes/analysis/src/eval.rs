@@ -1053,3 +1053,37 @@ pub fn format_table(results: &[TrialScore]) -> String {
     );
     s
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Mobilise-D's combined evaluation pairs the trial's medians, one pair per quantity, and
+    /// none where the reference has no value (INDIP without a speed, say).
+    #[test]
+    fn the_combined_evaluation_pairs_the_trials_medians() {
+        let ours = analysis_from_json(&serde_json::json!({"bouts": [
+            {"index": 0, "start_s": 0.0, "end_s": 5.0, "cadence_steps_per_min": 90.0,
+             "walking_speed_mps": 1.0, "stride_length_m": 1.0},
+            {"index": 1, "start_s": 10.0, "end_s": 15.0, "cadence_steps_per_min": 130.0,
+             "walking_speed_mps": 0.8, "stride_length_m": 1.2},
+            {"index": 2, "start_s": 20.0, "end_s": 25.0, "cadence_steps_per_min": 100.0,
+             "stride_length_m": 1.1}
+        ]}))
+        .unwrap();
+        let reference: Vec<RefBout> = serde_json::from_value(serde_json::json!([
+            {"start_s": 0.0, "end_s": 5.0, "cadence_steps_per_min": 96.0,
+             "walking_speed_mps": null, "avg_stride_length_m": 1.0},
+            {"start_s": 10.0, "end_s": 15.0, "cadence_steps_per_min": 102.0,
+             "walking_speed_mps": null, "avg_stride_length_m": 1.3}
+        ]))
+        .unwrap();
+        let s = score(&ours, &reference, 1.5);
+        // Medians: ours 100 steps/min, the reference's (96 + 102) / 2 = 99.
+        assert_eq!(s.trial_cadence_spm.errors, vec![1.0]);
+        assert_eq!(s.trial_cadence_spm.reference, vec![99.0]);
+        assert!(s.trial_speed_mps.errors.is_empty());
+        let e = s.trial_stride_length_m.errors[0];
+        assert!((e - (1.1 - 1.15)).abs() < 1e-12, "{e}");
+    }
+}
