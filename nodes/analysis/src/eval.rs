@@ -888,6 +888,18 @@ pub fn format_table(results: &[TrialScore]) -> String {
     for r in results {
         row(&mut s, &r.trial, &r.system, &r.score);
     }
+    // A bout-level comparison's three figures, as every bout-level line prints them.
+    let bout_figures = |cadence: &Errors, speed: &Errors, length: &Errors| {
+        format!(
+            "cadence MAE {} steps/min (bias {}), walking speed MAE {} m/s (bias {}), stride length MAE {} m (bias {})",
+            f(cadence.mae(), 1),
+            f(cadence.bias(), 1),
+            f(speed.mae(), 3),
+            f(speed.bias(), 3),
+            f(length.mae(), 3),
+            f(length.bias(), 3)
+        )
+    };
     let tests: Vec<String> = {
         let mut t: Vec<String> = results
             .iter()
@@ -915,13 +927,12 @@ pub fn format_table(results: &[TrialScore]) -> String {
         row(&mut s, "ALL (pooled)", system, &all);
         let _ = writeln!(
             s,
-            "  {system}: inside the reference bouts (block level): cadence MAE {} steps/min (bias {}), walking speed MAE {} m/s (bias {}), stride length MAE {} m (bias {})",
-            f(all.in_bout_cadence_spm.mae(), 1),
-            f(all.in_bout_cadence_spm.bias(), 1),
-            f(all.in_bout_speed_mps.mae(), 3),
-            f(all.in_bout_speed_mps.bias(), 3),
-            f(all.in_bout_stride_length_m.mae(), 3),
-            f(all.in_bout_stride_length_m.bias(), 3)
+            "  {system}: inside the reference bouts (block level): {}",
+            bout_figures(
+                &all.in_bout_cadence_spm,
+                &all.in_bout_speed_mps,
+                &all.in_bout_stride_length_m
+            )
         );
         let _ = writeln!(
             s,
@@ -935,27 +946,25 @@ pub fn format_table(results: &[TrialScore]) -> String {
         );
         let _ = writeln!(
             s,
-            "  {system}: bouts matched as Mobilise-D's published figures match them (overlap ≥ {:.0} % of both bouts): {}/{}; cadence MAE {} steps/min (bias {}), walking speed MAE {} m/s (bias {}), stride length MAE {} m (bias {})",
+            "  {system}: bouts matched as Mobilise-D's published figures match them (overlap ≥ {:.0} % of both bouts): {}/{}; {}",
             100.0 * WB_OVERLAP,
             all.bouts_matched_wb,
             all.bouts_reference,
-            f(all.wb_cadence_spm.mae(), 1),
-            f(all.wb_cadence_spm.bias(), 1),
-            f(all.wb_speed_mps.mae(), 3),
-            f(all.wb_speed_mps.bias(), 3),
-            f(all.wb_stride_length_m.mae(), 3),
-            f(all.wb_stride_length_m.bias(), 3)
+            bout_figures(
+                &all.wb_cadence_spm,
+                &all.wb_speed_mps,
+                &all.wb_stride_length_m
+            )
         );
         let _ = writeln!(
             s,
-            "  {system}: per trial (Mobilise-D's combined evaluation: the median over a trial's bouts, ours against the reference's; {} trials): cadence MAE {} steps/min (bias {}), walking speed MAE {} m/s (bias {}), stride length MAE {} m (bias {})",
+            "  {system}: per trial (Mobilise-D's combined evaluation: the median over a trial's bouts, ours against the reference's; {} trials): {}",
             all.trial_cadence_spm.errors.len(),
-            f(all.trial_cadence_spm.mae(), 1),
-            f(all.trial_cadence_spm.bias(), 1),
-            f(all.trial_speed_mps.mae(), 3),
-            f(all.trial_speed_mps.bias(), 3),
-            f(all.trial_stride_length_m.mae(), 3),
-            f(all.trial_stride_length_m.bias(), 3)
+            bout_figures(
+                &all.trial_cadence_spm,
+                &all.trial_speed_mps,
+                &all.trial_stride_length_m
+            )
         );
         let _ = writeln!(
             s,
