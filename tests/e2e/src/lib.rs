@@ -272,7 +272,11 @@ pub fn shared_data(path: &str) -> Option<PathBuf> {
 /// project's reference data and returns its JSON; `None` (and a SKIPPED line) when the folder is
 /// absent, as on a user's fresh clone.
 pub fn evaluation_json(command: &str, data: &str) -> Option<serde_json::Value> {
-    let data = shared_data(data)?;
+    Some(evaluation_json_of(command, &shared_data(data)?))
+}
+
+/// Runs an evaluation command over any folder and returns its JSON.
+pub fn evaluation_json_of(command: &str, data: &Path) -> serde_json::Value {
     let dir = tempfile::tempdir().expect("temporary directory");
     let json = dir.path().join("eval.json");
     let out = gait(&[
@@ -283,10 +287,15 @@ pub fn evaluation_json(command: &str, data: &str) -> Option<serde_json::Value> {
     ]);
     assert!(out.status.success(), "{}", text(&out));
     eprintln!("{}", text(&out));
-    Some(
-        serde_json::from_slice(&std::fs::read(&json).expect("evaluation JSON"))
-            .expect("valid JSON"),
-    )
+    serde_json::from_slice(&std::fs::read(&json).expect("evaluation JSON")).expect("valid JSON")
+}
+
+/// A `*.reference.json` of the reference data; Python's json wrote NaN for a missing value, which
+/// strict JSON has no word for.
+pub fn reference_json(path: &Path) -> serde_json::Value {
+    let text = std::fs::read_to_string(path)
+        .unwrap_or_else(|e| panic!("cannot read {}: {e}", path.display()));
+    serde_json::from_str(&text.replace(": NaN", ": null")).expect("valid JSON")
 }
 
 /// The bundled walk (`recordings/lab-walk.imu.csv`) with each row's accelerometer and gyroscope
@@ -299,7 +308,7 @@ pub fn lab_walk_csv_mapped(
 }
 
 /// A numeric CSV's header line and rows.
-fn csv_rows(source: &Path) -> (String, Vec<Vec<f64>>) {
+pub fn csv_rows(source: &Path) -> (String, Vec<Vec<f64>>) {
     let text = std::fs::read_to_string(source)
         .unwrap_or_else(|e| panic!("cannot read {}: {e}", source.display()));
     let mut lines = text.lines();

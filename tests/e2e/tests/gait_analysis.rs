@@ -748,12 +748,7 @@ fn the_combined_evaluation_compares_each_trial_by_its_bouts_medians() {
     let Some(csv) = shared_data("mobgap-lab/MS-001_Test11_Trial1.imu.csv") else {
         return;
     };
-    let reference: serde_json::Value = serde_json::from_str(
-        &std::fs::read_to_string(csv.with_file_name("MS-001_Test11_Trial1.reference.json"))
-            .unwrap()
-            .replace(": NaN", ": null"),
-    )
-    .unwrap();
+    let reference = reference_json(&csv.with_file_name("MS-001_Test11_Trial1.reference.json"));
     let leg = reference["participant"]["sensor_height_m"].to_string();
     let dir = tempfile::tempdir().unwrap();
     let a = analyze_json(

@@ -70,24 +70,16 @@ fn differences(
     }
 }
 
-fn read_json(path: &Path) -> Value {
-    let text = std::fs::read_to_string(path).unwrap();
-    // The project's files were written by Python's json: NaN for a missing value.
-    serde_json::from_str(&text.replace(": NaN", ": null")).unwrap()
-}
-
+/// An IMU CSV's rows, after checking its header.
 fn read_csv(path: &Path) -> Vec<Vec<f64>> {
-    let text = std::fs::read_to_string(path).unwrap();
-    let mut lines = text.lines();
+    let (header, rows) = csv_rows(path);
     assert_eq!(
-        lines.next(),
-        Some("t_s,acc_x_mps2,acc_y_mps2,acc_z_mps2,gyr_x_rads,gyr_y_rads,gyr_z_rads"),
+        header,
+        "t_s,acc_x_mps2,acc_y_mps2,acc_z_mps2,gyr_x_rads,gyr_y_rads,gyr_z_rads",
         "{}",
         path.display()
     );
-    lines
-        .map(|l| l.split(',').map(|x| x.parse().unwrap()).collect())
-        .collect()
+    rows
 }
 
 fn pooled_ic_f1(eval: &Value, system: &str) -> f64 {
@@ -104,17 +96,6 @@ fn pooled_ic_f1(eval: &Value, system: &str) -> f64 {
         fn_ += ic["fn_"].as_f64().unwrap();
     }
     2.0 * tp / (2.0 * tp + fp + fn_)
-}
-
-fn evaluate(dir: &Path, json: &Path) -> Value {
-    let out = gait(&[
-        "analyze-eval",
-        &dir.to_string_lossy(),
-        "--json",
-        &json.to_string_lossy(),
-    ]);
-    assert!(out.status.success(), "{}", text(&out));
-    serde_json::from_slice(&std::fs::read(json).unwrap()).unwrap()
 }
 
 #[test]
@@ -150,8 +131,8 @@ fn mobilised_matlab_data_converts_to_the_evaluation_format() {
             continue;
         };
         trials += 1;
-        let ours = read_json(&converted.join(&name));
-        let theirs = read_json(&path);
+        let ours = reference_json(&converted.join(&name));
+        let theirs = reference_json(&path);
         let fs = theirs["sampling_rate_hz"].as_f64().unwrap();
         let mut found = Vec::new();
         differences(&ours, &theirs, trial, "", 1.0 / fs, &mut found);
@@ -198,8 +179,8 @@ fn mobilised_matlab_data_converts_to_the_evaluation_format() {
     }
     assert_eq!(trials, 9);
 
-    let on_converted = evaluate(&converted, &dir.path().join("converted.json"));
-    let on_shared = evaluate(&shared, &dir.path().join("shared.json"));
+    let on_converted = evaluation_json_of("analyze-eval", &converted);
+    let on_shared = evaluation_json_of("analyze-eval", &shared);
     for system in ["INDIP", "Stereophoto"] {
         let (a, b) = (
             pooled_ic_f1(&on_converted, system),
