@@ -7,7 +7,7 @@ use anyhow::{Context, bail};
 use gait_event_detector::{DetectorParams, EventKind, Side};
 use gait_import::AxisMap;
 use gait_orientation_filter::offline::{
-    FilterArgs, stream_input, write_atomically, write_atomically_with,
+    FilterArgs, refuse_overwriting_inputs, stream_input, write_atomically, write_atomically_with,
 };
 use gait_parameter_estimator::EstimatorParams;
 use gait_parameter_estimator::estimator::Stat;
@@ -355,7 +355,7 @@ pub fn write_tables(a: &Analysis, dir: &Path) -> anyhow::Result<()> {
         }
     };
     write_csv(
-        &dir.join("events.csv"),
+        &dir.join(TABLES[0]),
         &["t_s", "type", "side", "side_confidence", "bout"],
         a.events
             .iter()
@@ -372,7 +372,7 @@ pub fn write_tables(a: &Analysis, dir: &Path) -> anyhow::Result<()> {
             .collect(),
     )?;
     write_csv(
-        &dir.join("steps.csv"),
+        &dir.join(TABLES[1]),
         &[
             "start_s",
             "end_s",
@@ -399,7 +399,7 @@ pub fn write_tables(a: &Analysis, dir: &Path) -> anyhow::Result<()> {
             .collect(),
     )?;
     write_csv(
-        &dir.join("strides.csv"),
+        &dir.join(TABLES[2]),
         &[
             "start_s",
             "end_s",
@@ -432,7 +432,7 @@ pub fn write_tables(a: &Analysis, dir: &Path) -> anyhow::Result<()> {
             .collect(),
     )?;
     write_csv(
-        &dir.join("bouts.csv"),
+        &dir.join(TABLES[3]),
         &[
             "index",
             "start_s",
@@ -462,8 +462,19 @@ pub fn write_tables(a: &Analysis, dir: &Path) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// The tables `--csv DIR` writes.
+const TABLES: [&str; 4] = ["events.csv", "steps.csv", "strides.csv", "bouts.csv"];
+
 pub fn run(args: &AnalyzeArgs) -> anyhow::Result<String> {
     let config = config(args)?;
+    let outputs = args.json.iter().cloned().chain(
+        args.csv
+            .iter()
+            .flat_map(|dir| TABLES.iter().map(move |name| dir.join(name))),
+    );
+    for output in outputs {
+        refuse_overwriting_inputs(&output, &[&args.input])?;
+    }
     let analysis = analyze_file(&args.input, args.axes.as_ref(), args.filter.fs, &config)?;
     if let Some(path) = &args.json {
         write_atomically_with(path, |out| write_json(&analysis, &args.input, &config, out))?;

@@ -723,6 +723,17 @@ pub fn evaluate(args: &EvalArgs) -> anyhow::Result<Vec<TrialScore>> {
     if trials.is_empty() {
         bail!("{}: no *.reference.json files", args.dir.display());
     }
+    if let Some(output) = &args.json {
+        // Every file it reads lies in the two folders.
+        for dir in std::iter::once(&args.dir).chain(&args.analyses) {
+            let read: Vec<PathBuf> = std::fs::read_dir(dir)
+                .with_context(|| format!("cannot read {}", dir.display()))?
+                .filter_map(|e| e.ok().map(|e| e.path()))
+                .collect();
+            let read: Vec<&Path> = read.iter().map(PathBuf::as_path).collect();
+            gait_orientation_filter::offline::refuse_overwriting_inputs(output, &read)?;
+        }
+    }
     let results = gait_orientation_filter::offline::per_file_in_parallel(&trials, |t| {
         evaluate_trial(t, args)
     })?;

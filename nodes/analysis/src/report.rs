@@ -630,6 +630,10 @@ fn session_metadata(path: &Path) -> BTreeMap<String, String> {
 
 pub fn run(args: &ReportArgs) -> anyhow::Result<String> {
     let input = &args.analyze.input;
+    gait_orientation_filter::offline::refuse_overwriting_inputs(
+        &args.output,
+        &args.analyze.filter.inputs(input),
+    )?;
     let (json, trace, meta) = if input.extension().is_some_and(|e| e == "json") {
         let v: Value = serde_json::from_slice(
             &std::fs::read(input).with_context(|| format!("cannot read {}", input.display()))?,

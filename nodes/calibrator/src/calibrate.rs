@@ -78,6 +78,7 @@ fn deviations(m: &[[f64; 3]; 3]) -> (f64, f64) {
 
 /// Runs the calibration; fails with what to do when the session cannot give a sound one.
 pub fn run(args: &CalibrateArgs) -> anyhow::Result<CalibrationFile> {
+    gait_runtime::files::refuse_overwriting_inputs(&args.output, &[&args.input])?;
     let (series, t) = crate::noise::read_series(&args.input)?;
     let fs = match args.fs {
         Some(fs) if fs.is_finite() && fs > 0.0 => fs,

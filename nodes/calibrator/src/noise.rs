@@ -221,6 +221,12 @@ fn rate_from_times(t: &[f64]) -> anyhow::Result<f64> {
 
 /// Runs `gait noise`; returns the per-axis terms.
 pub fn run(args: &NoiseArgs) -> anyhow::Result<BTreeMap<String, NoiseTerms>> {
+    for output in std::iter::once(&args.json)
+        .chain(&args.plot)
+        .chain(&args.model)
+    {
+        gait_runtime::files::refuse_overwriting_inputs(output, &[&args.input])?;
+    }
     let (series, t) = read_series(&args.input)?;
     let fs = match args.fs {
         Some(fs) if fs.is_finite() && fs > 0.0 => fs,

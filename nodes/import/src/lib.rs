@@ -184,6 +184,7 @@ pub async fn run(args: ImportArgs) -> anyhow::Result<ImportSummary> {
     let start_ns = parse_start(args.start_time.as_deref())?;
     let mut summary = None;
     if let Some(output) = &args.output {
+        gait_runtime::files::refuse_overwriting_inputs(output, &[&args.input])?;
         summary = Some(import_to_mcap(&args, output, start_ns)?);
     }
     if args.publish {

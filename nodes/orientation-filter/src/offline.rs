@@ -9,7 +9,7 @@ use crate::estimator::{
     AccRejection, Algorithm, Estimate, EstimatorConfig, ImuSample, OrientationEstimator,
 };
 use crate::quat::{self, Quat, Vec3};
-pub use gait_runtime::files::{write_atomically, write_atomically_with};
+pub use gait_runtime::files::{refuse_overwriting_inputs, write_atomically, write_atomically_with};
 
 /// Samples of an input, with the reference orientation and `movement` flag where the file has them.
 #[derive(Debug, Default)]
@@ -226,6 +226,13 @@ pub struct FilterArgs {
 }
 
 impl FilterArgs {
+    /// The files a command reads: its input and the noise model, if any.
+    pub fn inputs<'a>(&'a self, input: &'a Path) -> Vec<&'a Path> {
+        std::iter::once(input)
+            .chain(self.noise_model.as_deref())
+            .collect()
+    }
+
     pub fn config(&self) -> anyhow::Result<EstimatorConfig> {
         let mut c = if self.published {
             EstimatorConfig::published(self.algorithm)
@@ -291,6 +298,7 @@ pub struct OrientationArgs {
 }
 
 pub fn run(args: &OrientationArgs) -> anyhow::Result<String> {
+    refuse_overwriting_inputs(&args.csv, &args.filter.inputs(&args.input))?;
     let config = args.filter.config()?;
     let input = read_input(&args.input, args.axes.as_ref(), args.filter.fs)?;
     if args.filter.mag && !input.has_mag {

@@ -34,6 +34,12 @@ pub enum RecordingError {
     UnknownSchema(String),
     #[error("{0} already exists; choose another output or remove it")]
     Exists(PathBuf),
+    #[error(
+        "{0} exists: an unfinished recording? Recover it with `gait recover {0}`, or remove it"
+    )]
+    PartExists(PathBuf),
+    #[error("{0} is the input; choose another output (nothing was written)")]
+    OutputIsInput(PathBuf),
 }
 
 /// Compression of the chunks of a recording.
@@ -92,7 +98,17 @@ impl Default for WriterOptions {
 }
 
 impl RecordingWriter {
+    /// A recording written to `<path>.part` (what `gait recover` looks for after a kill).
     pub fn create(path: &Path, options: &WriterOptions) -> Result<RecordingWriter, RecordingError> {
+        Self::create_through(path, &part_path(path), options)
+    }
+
+    /// A recording written to `part` while unfinished, renamed to `path` by [`Self::finish`].
+    pub fn create_through(
+        path: &Path,
+        part: &Path,
+        options: &WriterOptions,
+    ) -> Result<RecordingWriter, RecordingError> {
         if path.exists() && !options.overwrite {
             return Err(RecordingError::Exists(path.to_owned()));
         }
@@ -102,10 +118,14 @@ impl RecordingWriter {
                 source,
             })?;
         }
-        let part = part_path(path);
-        let file = File::create(&part).map_err(|source| RecordingError::Io {
-            path: part.clone(),
-            source,
+        let part = part.to_owned();
+        // Never truncate an existing `.part`: it may be a killed recording awaiting recovery.
+        let file = File::create_new(&part).map_err(|source| match source.kind() {
+            std::io::ErrorKind::AlreadyExists => RecordingError::PartExists(part.clone()),
+            _ => RecordingError::Io {
+                path: part.clone(),
+                source,
+            },
         })?;
         let writer = mcap::WriteOptions::new()
             .compression(options.compression.to_mcap())
@@ -345,7 +365,14 @@ pub struct Recovered {
 
 /// Rewrites an unfinished (killed) or damaged recording into a complete one: every message and
 /// metadata record up to the first damaged record is kept, in order, with its original times.
+///
+/// The input is never written: an output that is the input (under any name) is refused, and the
+/// unfinished output is a hidden temporary file beside it, never `<output>.part` (which is the
+/// input when a `NAME.mcap.part` is recovered into `NAME.mcap`).
 pub fn recover(input: &Path, output: &Path, overwrite: bool) -> Result<Recovered, RecordingError> {
+    if gait_runtime::files::refuse_overwriting_inputs(output, &[input]).is_err() {
+        return Err(RecordingError::OutputIsInput(output.to_owned()));
+    }
     let source = Recording::open(input)?;
     let bytes = source.bytes();
     if !bytes.starts_with(mcap::MAGIC) {
@@ -355,7 +382,8 @@ pub fn recover(input: &Path, output: &Path, overwrite: bool) -> Result<Recovered
         overwrite,
         ..Default::default()
     };
-    let mut out = RecordingWriter::create(output, &options)?;
+    let temporary = gait_runtime::files::temporary_path_beside(output);
+    let mut out = RecordingWriter::create_through(output, &temporary, &options)?;
     let mut recovered = Recovered {
         messages: 0,
         metadata_records: 0,
@@ -522,6 +550,45 @@ mod tests {
         let seqs: Vec<u32> = r.messages().unwrap().map(|m| m.unwrap().sequence).collect();
         assert_eq!(seqs, (0..500).collect::<Vec<_>>());
         assert_eq!(r.metadata().unwrap()["session"]["id"], "s2");
+    }
+
+    /// `gait recover NAME.mcap.part -o NAME.mcap` (and the default output, the same name) leaves
+    /// the input as it was; an output that is the input is refused, also with `--overwrite`.
+    #[test]
+    fn recovery_never_writes_its_input() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("e.mcap");
+        let mut w = RecordingWriter::create(&path, &WriterOptions::default()).unwrap();
+        for i in 0..300u64 {
+            w.write(
+                "gait/lb01/imu/raw",
+                "gait.v1.ImuRaw",
+                i as u32,
+                10 + i,
+                10 + i,
+                &imu(i),
+            )
+            .unwrap();
+        }
+        w.flush().unwrap();
+        std::mem::forget(w);
+        let part = part_path(&path);
+        let before = std::fs::read(&part).unwrap();
+        let rec = recover(&part, &path, false).unwrap();
+        assert_eq!(rec.messages, 300);
+        assert_eq!(std::fs::read(&part).unwrap(), before);
+        let n = Recording::open(&path).unwrap().messages().unwrap().count();
+        assert_eq!(n, 300);
+        for overwrite in [false, true] {
+            let err = recover(&part, &part, overwrite).unwrap_err();
+            assert!(matches!(err, RecordingError::OutputIsInput(_)), "{err}");
+        }
+        assert_eq!(std::fs::read(&part).unwrap(), before);
+        let names: Vec<_> = std::fs::read_dir(dir.path())
+            .unwrap()
+            .map(|e| e.unwrap().file_name().into_string().unwrap())
+            .collect();
+        assert_eq!(names.len(), 2, "no temporary file left: {names:?}");
     }
 
     #[test]

@@ -34,11 +34,35 @@ pub fn write_atomically_with(
     written
 }
 
-fn tempfile_in(dir: &Path) -> anyhow::Result<(PathBuf, std::fs::File)> {
-    // Unique within the process too: files may be written from several threads at once.
+/// Refuses an output that is one of the command's inputs (the same file under any name or link),
+/// so no command can replace what it reads.
+pub fn refuse_overwriting_inputs(output: &Path, inputs: &[&Path]) -> anyhow::Result<()> {
+    for input in inputs {
+        if same_file::is_same_file(output, input).unwrap_or(false) {
+            anyhow::bail!(
+                "{} is an input of this command; choose another output (nothing was written)",
+                output.display()
+            );
+        }
+    }
+    Ok(())
+}
+
+/// A path for a temporary file beside `path`, unique to this process and call, hidden (a
+/// leading dot) and never the name of a finished output.
+pub fn temporary_path_beside(path: &Path) -> PathBuf {
     static NEXT: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
     let n = NEXT.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-    let path = dir.join(format!(".gait-{}-{n}.tmp", std::process::id()));
+    let dir = path
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    dir.join(format!(".gait-{}-{n}.tmp", std::process::id()))
+}
+
+fn tempfile_in(dir: &Path) -> anyhow::Result<(PathBuf, std::fs::File)> {
+    // Unique within the process too: files may be written from several threads at once.
+    let path = temporary_path_beside(&dir.join("output"));
     let file = std::fs::File::create(&path)
         .with_context(|| format!("cannot create a file in {}", dir.display()))?;
     Ok((path, file))
@@ -65,5 +89,25 @@ mod tests {
         assert!(write_atomically_with(&path, |_| anyhow::bail!("no")).is_err());
         assert_eq!(std::fs::read(&path).unwrap(), b"{}");
         assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
+    }
+
+    /// An output that is an input, by its own name, another spelling or a hard link, is refused;
+    /// a new file or another file is not.
+    #[test]
+    fn an_input_is_never_an_output() {
+        let dir = tempfile::tempdir().unwrap();
+        let input = dir.path().join("rec.mcap");
+        std::fs::write(&input, b"recording").unwrap();
+        let link = dir.path().join("link.mcap");
+        std::fs::hard_link(&input, &link).unwrap();
+        let spelt = dir.path().join(".").join("rec.mcap");
+        for output in [&input, &link, &spelt] {
+            let err = refuse_overwriting_inputs(output, &[&input]).unwrap_err();
+            assert!(err.to_string().contains("is an input"), "{err}");
+        }
+        let other = dir.path().join("other.mcap");
+        refuse_overwriting_inputs(&other, &[&input]).unwrap();
+        std::fs::write(&other, b"x").unwrap();
+        refuse_overwriting_inputs(&other, &[&input]).unwrap();
     }
 }

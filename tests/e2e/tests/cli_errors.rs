@@ -340,3 +340,89 @@ fn evaluation_needs_a_leg_length() {
     let out = eval();
     assert!(out.status.success(), "{}", text(&out));
 }
+
+/// A killed recording `NAME.mcap.part` recovered into `NAME.mcap` (the default output, and with
+/// `-o NAME.mcap`) keeps its input byte for byte; `-o` the input itself is refused.
+#[test]
+fn recover_never_writes_its_input() {
+    let dir = tempfile::tempdir().unwrap();
+    let bytes = std::fs::read(repo().join("recordings/lab-walk.mcap")).unwrap();
+    // A recording cut where a killed writer would leave it: no summary, no end magic.
+    let cut = &bytes[..bytes.len() * 2 / 3];
+    let target = dir.path().join("20260101-100000_lb01.mcap");
+    let part = gait_recorder::part_path(&target);
+    let target_s = target.to_string_lossy().into_owned();
+    let part_s = part.to_string_lossy().into_owned();
+    for args in [
+        vec!["recover", &part_s],
+        vec!["recover", &part_s, "-o", &target_s],
+        vec!["recover", &part_s, "-o", &target_s, "--overwrite"],
+    ] {
+        let _ = std::fs::remove_file(&target);
+        std::fs::write(&part, cut).unwrap();
+        let out = gait(&args);
+        assert!(out.status.success(), "{args:?}: {}", text(&out));
+        assert_eq!(
+            std::fs::read(&part).unwrap(),
+            cut,
+            "{args:?} changed its input"
+        );
+        let n = read_independently(&target).len();
+        assert!(n > 0 && n < 1246, "{args:?}: {n}");
+    }
+    for overwrite in [false, true] {
+        let mut args = vec!["recover", &part_s, "-o", &part_s];
+        if overwrite {
+            args.push("--overwrite");
+        }
+        assert_clean_failure(&gait(&args), "is the input");
+        assert_eq!(std::fs::read(&part).unwrap(), cut);
+    }
+    let names: Vec<_> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    assert_eq!(names.len(), 2, "a temporary file left behind: {names:?}");
+}
+
+/// No command writes over one of its inputs: the output named as the input (or a hard link to
+/// it) is refused before anything is computed, and the input stays as it was.
+#[test]
+fn outputs_never_replace_inputs() {
+    let dir = tempfile::tempdir().unwrap();
+    let rec = dir.path().join("rec.mcap");
+    std::fs::copy(repo().join("recordings/lab-walk.mcap"), &rec).unwrap();
+    let csv = dir.path().join("walk.imu.csv");
+    std::fs::copy(repo().join("recordings/lab-walk.imu.csv"), &csv).unwrap();
+    let link = dir.path().join("link.imu.csv");
+    std::fs::hard_link(&csv, &link).unwrap();
+    let (rec_bytes, csv_bytes) = (std::fs::read(&rec).unwrap(), std::fs::read(&csv).unwrap());
+    let r = rec.to_string_lossy().into_owned();
+    let c = csv.to_string_lossy().into_owned();
+    let l = link.to_string_lossy().into_owned();
+    let d = dir.path().to_string_lossy().into_owned();
+    let steps = dir.path().join("steps.csv");
+    std::fs::write(&steps, "t_s,acc_x_mps2\n").unwrap();
+    let s = steps.to_string_lossy().into_owned();
+    for args in [
+        vec!["report", &r, "-o", &r],
+        vec!["report", &c, "-o", &l],
+        vec!["analyze", &r, "--json", &r],
+        vec!["analyze", &c, "--json", &l],
+        vec!["analyze", &s, "--csv", &d],
+        vec!["orientation", &c, "--csv", &c],
+        vec!["noise", &c, "--json", &c],
+        vec!["noise", &c, "--json", "/dev/null", "--plot", &l],
+        vec!["calibrate", &c, "-o", &c],
+        vec!["import", &c, "-o", &l, "--overwrite"],
+    ] {
+        assert_clean_failure(&gait(&args), "is an input");
+        assert_eq!(std::fs::read(&rec).unwrap(), rec_bytes, "{args:?}");
+        assert_eq!(std::fs::read(&csv).unwrap(), csv_bytes, "{args:?}");
+        assert_eq!(
+            std::fs::read(&steps).unwrap(),
+            b"t_s,acc_x_mps2\n",
+            "{args:?}"
+        );
+    }
+}
