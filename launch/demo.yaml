@@ -30,6 +30,7 @@ nodes:
     params:
       port: recordings/out/sim-tty
       max-retry-s: 0.2
+    outputs: [imu/raw, device]
   - id: sim
     bin: gait
     args: [sim]
@@ -39,5 +40,6 @@ nodes:
       duration: 30
       corrupt: 0.0005
       truth: recordings/out/sim-truth.json
+    outputs: []                 # it speaks to the bridge over the pseudo-terminal, not the bus
     wait_ready: false
     on_exit: shutdown

@@ -15,5 +15,6 @@ nodes:
     params:
       axes: x=up,y=right,z=forward
       rate: 1
+    outputs: [imu/calibrated]
     wait_ready: true
     on_exit: shutdown

@@ -12,8 +12,8 @@ use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 use anyhow::Context;
 use clap::Parser;
-use gait_recorder::Compression;
-use gait_recorder::node::RecordArgs;
+use gait_io::Compression;
+use gait_recorder::RecordArgs;
 use gait_runtime::{BusArgs, Node, Role, bus_config};
 use gait_schemas::Stamped;
 use gait_schemas::time::timestamp_from_ns;
@@ -46,7 +46,7 @@ fn walk_messages() -> anyhow::Result<Vec<ImuRaw>> {
     let acc_lsb = 0.000244 * 9.80665;
     let gyr_lsb = 0.0175f64.to_radians();
     let mut out = Vec::new();
-    for (i, s) in gait_import::CsvReader::new(file)?.enumerate() {
+    for (i, s) in gait_io::CsvReader::new(file)?.enumerate() {
         let s = s?;
         let c = |v: f64, lsb: f64| (v / lsb).round().clamp(-32768.0, 32767.0) as i32;
         out.push(ImuRaw {
@@ -180,10 +180,13 @@ async fn main() -> anyhow::Result<()> {
         launch_file: None,
         max_messages: Some(cli.messages),
         overwrite: true,
+        wiring: false,
     };
-    let recorder = tokio::spawn(gait_recorder::node::run(record));
+    let recorder = tokio::spawn(gait_recorder::run(record));
     let node = Node::open("bench-pub", "bench", &bus).await?;
-    let mut publisher = node.publisher::<ImuRaw>("imu/raw").await?;
+    let mut publisher = node
+        .publisher::<ImuRaw>(gait_schemas::topics::IMU_RAW)
+        .await?;
     while !publisher.has_subscribers().await? {
         tokio::time::sleep(Duration::from_millis(10)).await;
     }
@@ -221,7 +224,9 @@ async fn main() -> anyhow::Result<()> {
     let sub_node = Node::open("bench-sub", "bench", &bus).await?;
     let mut inbox = sub_node.inbox::<ImuRaw>("gait/bench/imu/raw").await?;
     let pub_node = Node::open("bench-pub", "bench", &bus).await?;
-    let mut publisher = pub_node.publisher::<ImuRaw>("imu/raw").await?;
+    let mut publisher = pub_node
+        .publisher::<ImuRaw>(gait_schemas::topics::IMU_RAW)
+        .await?;
     while !publisher.has_subscribers().await? {
         tokio::time::sleep(Duration::from_millis(10)).await;
     }

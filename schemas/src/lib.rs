@@ -6,6 +6,7 @@
 //! schema record or a Foxglove channel needs to decode it without any other file.
 
 pub mod time;
+pub mod topics;
 
 #[allow(clippy::all, missing_docs)]
 pub mod gait {
@@ -91,6 +92,15 @@ pub trait Stamped: prost::Message + prost::Name + Default {
     }
 }
 
+/// A message a publisher can put on the bus: it is numbered there (`header.seq`, and the device
+/// id filled in) when it has a [`v1::Header`]; Foxglove's own messages have none.
+pub trait BusMessage: prost::Message + prost::Name + Default {
+    /// Sets the per-topic sequence number (and an empty device id); a no-op without a header.
+    fn number(&mut self, seq: u64, device: &str);
+    /// The sequence number it was given, if it has a header.
+    fn seq(&self) -> Option<u64>;
+}
+
 macro_rules! stamped {
     ($($t:ty),* $(,)?) => {$(
         impl Stamped for $t {
@@ -101,7 +111,33 @@ macro_rules! stamped {
                 self.header.get_or_insert_with(Default::default)
             }
         }
+        impl BusMessage for $t {
+            fn number(&mut self, seq: u64, device: &str) {
+                let header = self.header_mut();
+                header.seq = seq;
+                if header.device_id.is_empty() {
+                    header.device_id = device.to_owned();
+                }
+            }
+            fn seq(&self) -> Option<u64> {
+                self.header().map(|h| h.seq)
+            }
+        }
     )*};
+}
+
+impl BusMessage for foxglove::FrameTransform {
+    fn number(&mut self, _seq: u64, _device: &str) {}
+    fn seq(&self) -> Option<u64> {
+        None
+    }
+}
+
+impl BusMessage for foxglove::Log {
+    fn number(&mut self, _seq: u64, _device: &str) {}
+    fn seq(&self) -> Option<u64> {
+        None
+    }
 }
 
 stamped!(

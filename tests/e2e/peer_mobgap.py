@@ -8,6 +8,9 @@ mobgap detects no final contacts and gives no stance/swing: those stay empty.
 """
 import json, pathlib, sys, warnings
 
+sys.path.insert(0, str(pathlib.Path(__file__).parent))
+from analysis_file import complete  # noqa: E402
+
 warnings.filterwarnings("ignore")
 import numpy as np
 import pandas as pd
@@ -64,15 +67,8 @@ for imu in sorted(data_dir.glob("*.imu.csv")):
         strides.append({"start_s": t0, "end_s": t1, "side": s["lr_label"], "length_m": float(s["stride_length_m"]),
                         "duration_s": float(s["stride_duration_s"]), "speed_mps": float(s["walking_speed_mps"]),
                         "stance_s": None, "swing_s": None, "bout": b})
-    out = {"format": "gait-analysis/1", "software": {"name": "mobgap", "pipeline": type(p).__name__},
-           "events": events, "steps": steps, "strides": strides, "bouts": bouts}
-    def clean(x):  # strict JSON: NaN -> null
-        if isinstance(x, float) and x != x:
-            return None
-        if isinstance(x, dict):
-            return {k: clean(v) for k, v in x.items()}
-        if isinstance(x, list):
-            return [clean(v) for v in x]
-        return x
-    (out_dir / f"{name}.json").write_text(json.dumps(clean(out), allow_nan=False))
+    out = complete(software={"name": "mobgap", "version": type(p).__name__}, events=events, steps=steps,
+                   strides=strides, bouts=bouts, duration_s=len(df) / fs, input_name=imu.name,
+                   leg_length_m=float(part["sensor_height_m"]), method=type(p).__name__)
+    (out_dir / f"{name}.json").write_text(json.dumps(out, allow_nan=False))
     print(name, len(events), "ICs", len(bouts), "WBs", flush=True)

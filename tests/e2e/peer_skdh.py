@@ -14,6 +14,9 @@ stance time skdh reports for it. Leg length: the participant's `sensor_height_m`
 """
 import json, pathlib, sys, warnings
 
+sys.path.insert(0, str(pathlib.Path(__file__).parent))
+from analysis_file import complete  # noqa: E402
+
 warnings.filterwarnings("ignore")
 import numpy as np
 from skdh.context import PredictGaitLumbarLgbm
@@ -77,7 +80,8 @@ for imu in sorted(data_dir.glob("*.imu.csv")):
                                     "speed_mps": finite(col("gait speed")[i]), "stance_s": stance,
                                     "swing_s": finite(col("swing time")[i]), "bout": int(n)})
     events.sort(key=lambda e: e["t_s"])
-    out = {"format": "gait-analysis/1", "software": {"name": "scikit-digital-health", "pipeline": "GaitLumbar"},
-           "events": events, "steps": steps, "strides": strides, "bouts": bouts}
+    out = complete(software={"name": "scikit-digital-health", "version": "GaitLumbar"}, events=events,
+                   steps=steps, strides=strides, bouts=bouts, duration_s=len(t) / fs, input_name=imu.name,
+                   leg_length_m=leg, method="GaitLumbar")
     (out_dir / f"{name}.json").write_text(json.dumps(out, allow_nan=False))
     print(name, sum(e["type"] == "initial_contact" for e in events), "ICs", len(bouts), "bouts", flush=True)

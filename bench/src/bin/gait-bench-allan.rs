@@ -8,7 +8,7 @@ use std::io::Write;
 use std::time::Instant;
 
 use clap::Parser;
-use gait_calibrator::allan::{self, TauSet};
+use gait_calibration::allan::{self, TauSet};
 
 #[derive(Parser)]
 struct Cli {

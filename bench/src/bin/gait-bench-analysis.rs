@@ -11,9 +11,9 @@ use std::time::Instant;
 
 use clap::Parser;
 use gait_analysis::pipeline::{AnalysisConfig, analyze};
-use gait_event_detector::DetectorParams;
-use gait_orientation_filter::estimator::{Algorithm, EstimatorConfig};
-use gait_parameter_estimator::EstimatorParams;
+use gait_events::DetectorParams;
+use gait_orientation::estimator::{Algorithm, EstimatorConfig};
+use gait_parameters::EstimatorParams;
 
 #[derive(Parser)]
 struct Cli {
@@ -67,10 +67,10 @@ fn main() -> anyhow::Result<()> {
         "no *Test11*.imu.csv in {}",
         cli.data.display()
     );
-    let axes: gait_import::AxisMap = "x=up,y=right,z=forward".parse()?;
+    let axes: gait_model::AxisMap = "x=up,y=right,z=forward".parse()?;
     let inputs: Vec<_> = files
         .iter()
-        .map(|f| gait_orientation_filter::offline::read_input(f, Some(&axes), None))
+        .map(|f| gait_io::read_input(f, Some(&axes), None))
         .collect::<anyhow::Result<_>>()?;
     let hours: f64 = inputs
         .iter()

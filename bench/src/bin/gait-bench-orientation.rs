@@ -11,10 +11,8 @@ use std::process::Command;
 use std::time::Instant;
 
 use clap::Parser;
-use gait_orientation_filter::estimator::{
-    Algorithm, EstimatorConfig, ImuSample, OrientationEstimator,
-};
-use gait_orientation_filter::quat::Vec3;
+use gait_orientation::estimator::{Algorithm, EstimatorConfig, ImuSample, OrientationEstimator};
+use gait_orientation::quat::Vec3;
 
 #[derive(Parser)]
 struct Cli {
@@ -76,7 +74,7 @@ except ImportError as e:
 
 fn main() -> anyhow::Result<()> {
     let cli = Cli::parse();
-    let (base, fs) = match gait_orientation_filter::offline::read_input(&cli.source, None, None) {
+    let (base, fs) = match gait_io::read_input(&cli.source, None, None) {
         Ok(input) if input.has_mag => {
             let fs = (input.samples.len() - 1) as f64
                 / (input.samples[input.samples.len() - 1].t_s - input.samples[0].t_s);

@@ -1,10 +1,149 @@
-//! Gait events from the pelvis's motion: see [`detector`] for the method.
-pub mod detector;
-pub mod signal;
-
-pub mod node;
-
-pub use detector::{
-    Detection, DetectorCounters, DetectorParams, EventDetector, EventKind, GaitEvent, MotionSample,
-    Side, Turn, up_in_sensor, yaw_rate,
+//! The event-detector node: `orientation` → `events` (initial and final contacts with their
+//! side) and `turns`. The method is `gait_events::detector`'s.
+use gait_events::{Detection, DetectorParams, EventDetector, MotionSample, yaw_rate};
+use gait_model::{EventKind, Side};
+use gait_runtime::{Counters, NodeOperator, Outbox, Wiring};
+use gait_schemas::Stamped;
+use gait_schemas::time::timestamp_from_ns;
+use gait_schemas::topics::{EVENTS, ORIENTATION, TURNS};
+use gait_schemas::v1::{
+    GaitEvent as GaitEventMessage, GaitEventType, Header, Orientation, Side as SideMessage,
+    Turn as TurnMessage,
 };
+
+/// The event detector has no options of its own (its parameters are the validated defaults).
+#[derive(clap::Args, Debug, Clone)]
+pub struct EventDetectorArgs {}
+
+/// The detector's input from an orientation message.
+pub fn motion_sample(m: &Orientation, t_s: f64) -> MotionSample {
+    let q = m.orientation.unwrap_or_default();
+    let w = m.angular_velocity_radps.unwrap_or_default();
+    MotionSample {
+        t_s,
+        vertical_acc_mps2: m.earth_acc_mps2.map_or(f64::NAN, |a| a.z),
+        yaw_rate_radps: yaw_rate([q.w, q.x, q.y, q.z], [w.x, w.y, w.z]),
+    }
+}
+
+pub fn side_message(s: Side) -> SideMessage {
+    match s {
+        Side::Left => SideMessage::Left,
+        Side::Right => SideMessage::Right,
+        Side::Unknown => SideMessage::Unknown,
+    }
+}
+
+/// Unix ns of a time in seconds from the first sample.
+pub fn ns_at(t0_ns: u64, t_s: f64) -> u64 {
+    t0_ns.saturating_add_signed((t_s * 1e9).round() as i64)
+}
+
+pub struct EventDetectorNode {
+    core: EventDetector,
+    device: String,
+    /// The stamp of the first sample: the core's times count from it.
+    t0_ns: Option<u64>,
+    /// Messages without a stamp, skipped (a time cannot be made up for them).
+    unstamped: u64,
+    detections: Vec<Detection>,
+}
+
+impl EventDetectorNode {
+    fn send(&mut self, out: &mut Outbox) -> anyhow::Result<()> {
+        let t0 = self.t0_ns.unwrap_or(0);
+        let header = |t_s: f64| {
+            Some(Header {
+                stamp: Some(timestamp_from_ns(ns_at(t0, t_s))),
+                seq: 0,
+                device_id: self.device.clone(),
+                frame_id: String::new(),
+            })
+        };
+        for d in self.detections.drain(..) {
+            match d {
+                Detection::Event(e) => out.send(
+                    EVENTS,
+                    GaitEventMessage {
+                        header: header(e.t_s),
+                        r#type: match e.kind {
+                            EventKind::InitialContact => GaitEventType::InitialContact,
+                            EventKind::FinalContact => GaitEventType::FinalContact,
+                        } as i32,
+                        side: side_message(e.side) as i32,
+                        event_index: e.index,
+                        confidence: e.side_confidence as f32,
+                        detection_latency_s: e.decided_at_s - e.t_s,
+                        method: "mccamley-onset".into(),
+                        bout_index: e.bout,
+                    },
+                )?,
+                Detection::Turn(t) => out.send(
+                    TURNS,
+                    TurnMessage {
+                        header: header(t.end_s),
+                        turn_index: t.index,
+                        start: Some(timestamp_from_ns(ns_at(t0, t.start_s))),
+                        end: Some(timestamp_from_ns(ns_at(t0, t.end_s))),
+                        angle_deg: t.angle_deg,
+                        peak_rate_dps: t.peak_rate_dps,
+                    },
+                )?,
+            }
+        }
+        Ok(())
+    }
+}
+
+impl NodeOperator for EventDetectorNode {
+    type Args = EventDetectorArgs;
+    type Input = Orientation;
+    const NAME: &'static str = "event-detector";
+    const ABOUT: &'static str = "gait/<device>/orientation -> gait/<device>/events (contacts, side) and gait/<device>/turns";
+
+    fn new(_args: EventDetectorArgs, device: &str) -> anyhow::Result<Self> {
+        Ok(EventDetectorNode {
+            core: EventDetector::new(DetectorParams::default()),
+            device: device.to_owned(),
+            t0_ns: None,
+            unstamped: 0,
+            detections: Vec::new(),
+        })
+    }
+
+    fn wiring(&self) -> Wiring<Orientation> {
+        Wiring::new()
+            .input(ORIENTATION, |m| m)
+            .output(EVENTS)
+            .output(TURNS)
+    }
+
+    fn push(&mut self, m: Orientation, out: &mut Outbox) -> anyhow::Result<()> {
+        let Some(ns) = m.stamp_ns() else {
+            self.unstamped += 1;
+            return Ok(());
+        };
+        let t0 = *self.t0_ns.get_or_insert(ns);
+        let t_s = ns.saturating_sub(t0) as f64 * 1e-9;
+        self.detections
+            .extend(self.core.push(motion_sample(&m, t_s)));
+        self.send(out)
+    }
+
+    fn finish(&mut self, out: &mut Outbox) -> anyhow::Result<()> {
+        self.detections.extend(self.core.finish());
+        self.send(out)
+    }
+
+    fn report(&self, status: &Counters) {
+        let c = self.core.counters;
+        status.set("initial_contacts", c.initial_contacts as f64);
+        status.set("final_contacts", c.final_contacts as f64);
+        status.set("turns", c.turns as f64);
+        status.set("skipped_samples", c.skipped_non_finite as f64);
+        status.set("interpolated_samples", c.interpolated_samples as f64);
+        status.set("long_gaps", c.long_gaps as f64);
+        status.set("sides_outvoted", c.sides_outvoted as f64);
+        status.set("unstamped_samples", self.unstamped as f64);
+    }
+}

@@ -25,6 +25,9 @@ pub struct FoxgloveBridgeArgs {
     pub device: String,
     #[arg(long, env = "GAIT_NODE_NAME", default_value = "foxglove-bridge")]
     pub name: String,
+    /// Check the options, print what the node reads and writes (JSON) and exit
+    #[arg(long, hide = true)]
+    pub wiring: bool,
     #[command(flatten)]
     pub bus: BusArgs,
 }
@@ -47,6 +50,10 @@ fn channel(
 }
 
 pub async fn run(args: FoxgloveBridgeArgs) -> anyhow::Result<()> {
+    if args.wiring {
+        gait_runtime::print_wiring("foxglove-bridge", &[], &[]);
+        return Ok(());
+    }
     if args.host != "127.0.0.1" && args.host != "localhost" && args.host != "::1" {
         tracing::warn!(
             "serving on {}: the session is reachable from the network",

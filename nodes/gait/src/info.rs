@@ -4,7 +4,7 @@ use std::collections::BTreeMap;
 use std::path::PathBuf;
 
 use anyhow::Context;
-use gait_recorder::Recording;
+use gait_io::Recording;
 use prost_reflect::{DescriptorPool, DynamicMessage};
 
 #[derive(clap::Args)]

@@ -3,6 +3,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
+use gait_runtime::NodeCommand;
 
 mod info;
 
@@ -23,7 +24,7 @@ enum Command {
     /// Start a graph of nodes from a launch file (embedded router, supervision, ordered stop)
     Launch(gait_launcher::LaunchArgs),
     /// Record the bus (gait/** by default) to an MCAP file
-    Record(gait_recorder::node::RecordArgs),
+    Record(gait_recorder::RecordArgs),
     /// Publish a recording back onto the bus with its original timing
     Replay(gait_replay::ReplayArgs),
     /// Convert an IMU CSV to a recording, or publish it live
@@ -33,23 +34,23 @@ enum Command {
     /// A simulated sensor unit on a pseudo-terminal or TCP (firmware protocol, known truth, link faults)
     Sim(gait_sensor_sim::SimArgs),
     /// Allan deviation of a unit at rest: noise terms per axis, plot, and the filter's noise model
-    Noise(gait_calibrator::noise::NoiseArgs),
+    Noise(gait_analysis::noise::NoiseArgs),
     /// The calibrator node: gait/<device>/imu/raw -> imu/calibrated (calibration file, axis mapping)
-    Calibrator(gait_calibrator::node::CalibratorArgs),
+    Calibrator(NodeCommand<gait_calibrator::CalibratorArgs>),
     /// In-field calibration from a move-and-hold session: accelerometer and gyroscope fits, verdict, calibration file
-    Calibrate(gait_calibrator::calibrate::CalibrateArgs),
+    Calibrate(gait_analysis::calibrate::CalibrateArgs),
     /// The orientation-filter node: gait/<device>/imu/calibrated -> orientation, tf (pelvis in Foxglove's 3D panel)
-    OrientationFilter(gait_orientation_filter::node::OrientationFilterArgs),
+    OrientationFilter(NodeCommand<gait_orientation_filter::OrientationFilterArgs>),
     /// The event-detector node: gait/<device>/orientation -> events (initial/final contacts, side) and turns
-    EventDetector(gait_event_detector::node::EventDetectorArgs),
+    EventDetector(NodeCommand<gait_event_detector::EventDetectorArgs>),
     /// The parameter-estimator node: orientation + events -> steps, strides, walking bouts
-    ParameterEstimator(gait_parameter_estimator::node::ParameterEstimatorArgs),
+    ParameterEstimator(NodeCommand<gait_parameter_estimator::ParameterEstimatorArgs>),
     /// The Foxglove bridge: every gait/** stream over the Foxglove WebSocket protocol (127.0.0.1:8765)
     FoxgloveBridge(gait_foxglove_bridge::FoxgloveBridgeArgs),
     /// Per-sample orientation of a recording or IMU CSV (t_s,q_w,q_x,q_y,q_z) with the node's filter
-    Orientation(gait_orientation_filter::offline::OrientationArgs),
+    Orientation(gait_analysis::orientation::OrientationArgs),
     /// Orientation errors against an optical reference (BROAD metrics) for every filter
-    OrientationEval(gait_orientation_filter::offline::EvalArgs),
+    OrientationEval(gait_analysis::orientation::EvalArgs),
     /// Gait analysis of a recording or IMU CSV: events, steps, strides, walking bouts, pelvis angles over the gait cycle
     Analyze(gait_analysis::analyze::AnalyzeArgs),
     /// One self-contained HTML report of a session (a recording, an IMU CSV or an analysis JSON)
@@ -85,8 +86,8 @@ async fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Launch(args) => gait_launcher::run(args).await,
         Command::Record(args) => {
-            let outcome = gait_recorder::node::run(args).await?;
-            gait_recorder::node::print_outcome(&outcome);
+            let outcome = gait_recorder::run(args).await?;
+            gait_recorder::print_outcome(&outcome);
             Ok(())
         }
         Command::Replay(args) => {
@@ -105,7 +106,7 @@ async fn run(cli: Cli) -> anyhow::Result<()> {
             overwrite,
         } => {
             let output = output.unwrap_or_else(|| default_recovered(&input));
-            let r = gait_recorder::recover(&input, &output, overwrite)?;
+            let r = gait_io::recover(&input, &output, overwrite)?;
             eprintln!(
                 "recovered {} messages and {} metadata records into {}{}",
                 r.messages,
@@ -120,7 +121,7 @@ async fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Info(args) => info::run(&args),
         Command::Noise(args) => {
             let terms =
-                tokio::task::spawn_blocking(move || gait_calibrator::noise::run(&args)).await??;
+                tokio::task::spawn_blocking(move || gait_analysis::noise::run(&args)).await??;
             for (axis, t) in terms {
                 let f = |v: Option<f64>| v.map_or("—".to_owned(), |v| format!("{v:.3e}"));
                 eprintln!(
@@ -132,10 +133,12 @@ async fn run(cli: Cli) -> anyhow::Result<()> {
             }
             Ok(())
         }
-        Command::Calibrator(args) => gait_calibrator::node::run(args).await,
+        Command::Calibrator(args) => {
+            gait_runtime::runner::run::<gait_calibrator::CalibratorNode>(args).await
+        }
         Command::Calibrate(args) => {
-            let file = tokio::task::spawn_blocking(move || gait_calibrator::calibrate::run(&args))
-                .await??;
+            let file =
+                tokio::task::spawn_blocking(move || gait_analysis::calibrate::run(&args)).await??;
             eprintln!(
                 "calibration ok: {} poses (spread {:.2}); accelerometer residual {:.4} m/s², gyroscope residual {:.4}",
                 file.poses,
@@ -148,26 +151,29 @@ async fn run(cli: Cli) -> anyhow::Result<()> {
             }
             Ok(())
         }
-        Command::OrientationFilter(args) => gait_orientation_filter::node::run(args).await,
-        Command::EventDetector(args) => gait_event_detector::node::run(args).await,
-        Command::ParameterEstimator(args) => gait_parameter_estimator::node::run(args).await,
+        Command::OrientationFilter(args) => {
+            gait_runtime::runner::run::<gait_orientation_filter::OrientationFilterNode>(args).await
+        }
+        Command::EventDetector(args) => {
+            gait_runtime::runner::run::<gait_event_detector::EventDetectorNode>(args).await
+        }
+        Command::ParameterEstimator(args) => {
+            gait_runtime::runner::run::<gait_parameter_estimator::ParameterEstimatorNode>(args)
+                .await
+        }
         Command::FoxgloveBridge(args) => gait_foxglove_bridge::run(args).await,
         Command::Orientation(args) => {
             let summary =
-                tokio::task::spawn_blocking(move || gait_orientation_filter::offline::run(&args))
+                tokio::task::spawn_blocking(move || gait_analysis::orientation::run(&args))
                     .await??;
             eprintln!("{summary}");
             Ok(())
         }
         Command::OrientationEval(args) => {
-            let results = tokio::task::spawn_blocking(move || {
-                gait_orientation_filter::offline::evaluate(&args)
-            })
-            .await??;
-            print!(
-                "{}",
-                gait_orientation_filter::offline::format_table(&results)
-            );
+            let results =
+                tokio::task::spawn_blocking(move || gait_analysis::orientation::evaluate(&args))
+                    .await??;
+            print!("{}", gait_analysis::orientation::format_table(&results));
             Ok(())
         }
         Command::Analyze(args) => {

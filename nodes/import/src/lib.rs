@@ -5,25 +5,21 @@
 //! `gait/<device>/imu/calibrated`, in body axes when `--axes` says how the sensor was mounted
 //! (header.frame_id = "pelvis"), else in sensor axes (frame_id = "imu").
 
-pub mod axes;
-pub mod csv;
-
 use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::BufReader;
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, bail};
-use gait_recorder::{RecordingWriter, WriterOptions};
+use gait_io::{CsvError, CsvReader, CsvSample, RecordingWriter, WriterOptions};
+use gait_model::AxisMap;
 use gait_runtime::{BusArgs, Node, Pacer, keys};
 use gait_schemas::Stamped;
 use gait_schemas::foxglove::Vector3;
 use gait_schemas::time::timestamp_from_ns;
+use gait_schemas::topics::IMU_CALIBRATED;
 use gait_schemas::v1::{Header, ImuCalibrated, ImuFlag};
 use prost::{Message, Name};
-
-pub use axes::AxisMap;
-pub use csv::{CsvError, CsvReader, CsvSample};
 
 /// Turns CSV samples into bus messages (sans-IO: the same code writes files and publishes live).
 #[derive(Debug, Clone)]
@@ -184,7 +180,7 @@ pub async fn run(args: ImportArgs) -> anyhow::Result<ImportSummary> {
     let start_ns = parse_start(args.start_time.as_deref())?;
     let mut summary = None;
     if let Some(output) = &args.output {
-        gait_runtime::files::refuse_overwriting_inputs(output, &[&args.input])?;
+        gait_io::files::refuse_overwriting_inputs(output, &[&args.input])?;
         summary = Some(import_to_mcap(&args, output, start_ns)?);
     }
     if args.publish {
@@ -247,7 +243,7 @@ pub fn import_to_mcap(
     };
     let mut writer = RecordingWriter::create(output, &options)?;
     let mut converter = SampleConverter::new(&args.device, args.axes, start_ns);
-    let topic = keys::stream(&args.device, keys::IMU_CALIBRATED);
+    let topic = IMU_CALIBRATED.key(&args.device);
     let schema = ImuCalibrated::full_name();
     let mut stats = Stats::new();
     let result: anyhow::Result<()> = (|| {
@@ -309,9 +305,7 @@ pub fn import_to_mcap(
 async fn publish(args: &ImportArgs, start_ns: u64) -> anyhow::Result<ImportSummary> {
     let mut reader = open_csv(&args.input, args.fs)?;
     let node = Node::open("import", &args.device, &args.bus).await?;
-    let mut publisher = node
-        .publisher::<ImuCalibrated>(keys::IMU_CALIBRATED)
-        .await?;
+    let mut publisher = node.publisher::<ImuCalibrated>(IMU_CALIBRATED).await?;
     let _status = node.start_status().await?;
     let mut converter = SampleConverter::new(&args.device, args.axes, start_ns);
     let mut pacer = Pacer::new(args.rate);

@@ -53,6 +53,172 @@ pub fn check(path: &Path) -> anyhow::Result<(LaunchFile, Vec<PathBuf>)> {
     Ok((launch, bins))
 }
 
+/// What a node reads and writes, (device, stream), as it says (`--wiring`) or as the launch
+/// file declares.
+#[derive(Debug, Default)]
+struct NodeWiring {
+    inputs: Option<Vec<(String, String)>>,
+    outputs: Option<Vec<(String, String)>>,
+}
+
+/// Asks one of our nodes for its wiring with its options from the launch file: it checks them
+/// as it would at start-up. `Ok(None)`: the executable does not describe itself.
+fn described_wiring(
+    node: &NodeSpec,
+    bin: &Path,
+    device: &str,
+) -> Result<Option<NodeWiring>, String> {
+    let ours = bin
+        .file_name()
+        .is_some_and(|n| n.to_string_lossy().starts_with("gait"));
+    if !ours {
+        return Ok(None);
+    }
+    let mut child = std::process::Command::new(bin)
+        .args(node.command_args())
+        .arg("--wiring")
+        .env("GAIT_DEVICE", device)
+        .env_remove("GAIT_ZENOH_CONNECT")
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .map_err(|e| format!("cannot run {}: {e}", bin.display()))?;
+    let deadline = std::time::Instant::now() + Duration::from_secs(10);
+    loop {
+        match child.try_wait() {
+            Ok(Some(_)) => break,
+            Ok(None) if std::time::Instant::now() < deadline => {
+                std::thread::sleep(Duration::from_millis(20))
+            }
+            _ => {
+                let _ = child.kill();
+                let _ = child.wait();
+                return Err("did not answer --wiring within 10 s".into());
+            }
+        }
+    }
+    let out = child
+        .wait_with_output()
+        .map_err(|e| format!("cannot read its answer: {e}"))?;
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    if !out.status.success() {
+        if stderr.contains("'--wiring'") {
+            return Ok(None);
+        }
+        let first = stderr
+            .lines()
+            .find(|l| !l.trim().is_empty())
+            .unwrap_or("(no message)");
+        return Err(format!("refuses its options: {}", first.trim()));
+    }
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout)
+        .map_err(|e| format!("--wiring did not print JSON: {e}"))?;
+    let keys = |k: &str| -> Option<Vec<(String, String)>> {
+        v[k].as_array().map(|l| {
+            l.iter()
+                .filter_map(|s| s["key"].as_str().and_then(split_key))
+                .collect()
+        })
+    };
+    Ok(Some(NodeWiring {
+        inputs: keys("inputs"),
+        outputs: keys("outputs"),
+    }))
+}
+
+/// (device, stream) of a key `gait/<device>/<stream>`.
+fn split_key(key: &str) -> Option<(String, String)> {
+    let rest = key
+        .strip_prefix(gait_schemas::topics::ROOT)?
+        .strip_prefix('/')?;
+    let (device, stream) = rest.split_once('/')?;
+    Some((device.to_owned(), stream.to_owned()))
+}
+
+/// The graph's topic check: every stream a node reads is written by a node of the file. Returns
+/// the problems and, when some node's outputs are unknown, a warning instead of the problems
+/// that this might explain.
+pub fn check_topics(launch: &LaunchFile, bins: &[PathBuf]) -> (Vec<String>, Vec<String>) {
+    let mut problems = Vec::new();
+    let mut warnings = Vec::new();
+    let mut wirings = Vec::new();
+    for (node, bin) in launch.nodes.iter().zip(bins) {
+        let device = node.device.clone().unwrap_or_else(|| launch.device.clone());
+        let under_device = |l: &Option<Vec<String>>| {
+            l.as_ref().map(|l| {
+                l.iter()
+                    .map(|s| (device.clone(), s.clone()))
+                    .collect::<Vec<_>>()
+            })
+        };
+        let declared = NodeWiring {
+            inputs: under_device(&node.inputs),
+            outputs: under_device(&node.outputs),
+        };
+        let wiring = match described_wiring(node, bin, &device) {
+            Err(e) => {
+                problems.push(format!("node `{}`: {e}", node.id));
+                declared
+            }
+            Ok(None) => declared,
+            Ok(Some(said)) => {
+                for (what, d, s) in [
+                    ("inputs", &declared.inputs, &said.inputs),
+                    ("outputs", &declared.outputs, &said.outputs),
+                ] {
+                    if let (Some(d), Some(s)) = (d, s) {
+                        let (mut d, mut s) = (d.clone(), s.clone());
+                        d.sort();
+                        s.sort();
+                        if d != s {
+                            fn streams(l: &[(String, String)]) -> Vec<&str> {
+                                l.iter().map(|(_, s)| s.as_str()).collect()
+                            }
+                            problems.push(format!(
+                                "node `{}`: declares {what} {:?} but its executable has {:?}",
+                                node.id,
+                                streams(&d),
+                                streams(&s)
+                            ));
+                        }
+                    }
+                }
+                said
+            }
+        };
+        wirings.push((node.id.clone(), wiring));
+    }
+    let written: std::collections::BTreeSet<&(String, String)> = wirings
+        .iter()
+        .flat_map(|(_, w)| w.outputs.iter().flatten())
+        .collect();
+    let unknown: Vec<&str> = wirings
+        .iter()
+        .filter(|(_, w)| w.outputs.is_none())
+        .map(|(id, _)| id.as_str())
+        .collect();
+    for (id, w) in &wirings {
+        for input in w.inputs.iter().flatten() {
+            if !written.contains(input) {
+                let message = format!(
+                    "node `{id}` reads {}, which no node of the file writes",
+                    gait_schemas::topics::key(&input.0, &input.1)
+                );
+                if unknown.is_empty() {
+                    problems.push(message);
+                } else {
+                    warnings.push(format!(
+                        "{message} (unless {} does: declare its `outputs:`)",
+                        unknown.join(", ")
+                    ));
+                }
+            }
+        }
+    }
+    (problems, warnings)
+}
+
 /// Endpoints a node uses to reach a router that listens on `listen` (wildcards become loopback).
 fn connect_endpoints(listen: &[String]) -> Vec<String> {
     listen
@@ -81,6 +247,13 @@ struct Running {
 pub async fn run(args: LaunchArgs) -> anyhow::Result<()> {
     let (launch, bins) = check(&args.file)?;
     if args.check {
+        let (problems, warnings) = check_topics(&launch, &bins);
+        for w in &warnings {
+            eprintln!("warning: {w}");
+        }
+        if !problems.is_empty() {
+            bail!("{}: {}", args.file.display(), problems.join("\n  "));
+        }
         println!(
             "{}: OK — {} node(s): {}",
             args.file.display(),

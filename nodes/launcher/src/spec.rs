@@ -118,6 +118,13 @@ pub struct NodeSpec {
     /// Device id of this node, if not the launch file's.
     #[serde(default)]
     pub device: Option<String>,
+    /// The streams the node reads (`orientation`, `imu/raw`, ...), under its device. A node of
+    /// ours says its own (`--wiring`); declare them for the others (a replay, a bridge).
+    #[serde(default)]
+    pub inputs: Option<Vec<String>>,
+    /// The streams the node writes, under its device.
+    #[serde(default)]
+    pub outputs: Option<Vec<String>>,
 }
 
 fn default_max_restarts() -> u32 {
@@ -225,6 +232,19 @@ pub fn parse(text: &str) -> Result<LaunchFile, String> {
         if let Err(e) = gait_runtime::keys::check_device_id(device) {
             problems.push(format!("node `{}`: {e}", node.id));
         }
+        let known: Vec<&str> = gait_schemas::topics::all()
+            .into_iter()
+            .map(|(s, _)| s)
+            .collect();
+        for stream in node.inputs.iter().chain(&node.outputs).flatten() {
+            if !known.contains(&stream.as_str()) {
+                problems.push(format!(
+                    "node `{}`: `{stream}` is not a stream of the graph (one of {})",
+                    node.id,
+                    known.join(", ")
+                ));
+            }
+        }
     }
     if let Err(e) = gait_runtime::keys::check_device_id(&launch.device) {
         problems.push(format!("device: {e}"));
@@ -314,6 +334,15 @@ nodes:
                 .unwrap_err()
                 .contains("unknown variant")
         );
+    }
+
+    #[test]
+    fn declared_streams_must_exist() {
+        let text =
+            "name: t\nnodes:\n  - id: a\n    bin: x\n    outputs: [imu/calibrated, orientations]\n";
+        let err = parse(text).unwrap_err();
+        assert!(err.contains("`orientations` is not a stream"), "{err}");
+        assert!(!err.contains("`imu/calibrated`"), "{err}");
     }
 
     #[test]

@@ -1,6 +1,334 @@
-//! Spatio-temporal parameters from gait events: see [`estimator`].
-pub mod estimator;
-pub mod node;
-pub mod session;
+//! The parameter-estimator node: `orientation` + `events` → `steps`, `strides` and `bouts`
+//! (when a bout ends), each as soon as its last contact is known; prints each step and the
+//! session's table at the end. The method is `gait_parameters::estimator`'s.
+use gait_event_detector::{motion_sample, ns_at, side_message};
+use gait_model::{EventKind, GaitEvent, Operator, Side, Stat};
+use gait_parameters::estimator::{
+    EstimatorInput, EstimatorParams, Output, ParameterEstimator, PelvisSample,
+};
+use gait_runtime::{Counters, NodeOperator, Outbox, Wiring};
+use gait_schemas::Stamped;
+use gait_schemas::time::timestamp_from_ns;
+use gait_schemas::topics::{BOUTS, EVENTS, ORIENTATION, STEPS, STRIDES, TURNS};
+use gait_schemas::v1::{
+    CycleCurve, GaitEvent as GaitEventMessage, GaitEventType, Header, Orientation,
+    Side as SideMessage, Statistic, Step as StepMessage, Stride as StrideMessage, Turn,
+    WalkingBout,
+};
 
-pub use estimator::{Bout, EstimatorParams, ParameterEstimator, PelvisSample, Step, Stride};
+#[derive(clap::Args, Debug, Clone)]
+pub struct ParameterEstimatorArgs {
+    /// Height of the sensor above the floor when standing (the pendulum length), m
+    #[arg(long, default_value_t = EstimatorParams::default().leg_length_m)]
+    pub leg_length: f64,
+    /// Multiplier of the inverted pendulum's step length
+    #[arg(long, default_value_t = EstimatorParams::default().step_length_factor)]
+    pub step_factor: f64,
+}
+
+fn statistic(s: &Stat) -> Option<Statistic> {
+    Some(Statistic {
+        mean: s.mean,
+        sd: s.sd,
+        count: s.count as u32,
+    })
+}
+
+/// What the node reads.
+pub enum Input {
+    Sample(Orientation),
+    Event(GaitEventMessage),
+    Turn(Turn),
+}
+
+pub struct ParameterEstimatorNode {
+    core: ParameterEstimator,
+    /// Everything sent, for the end-of-session table.
+    steps_done: Vec<gait_model::Step>,
+    strides_done: Vec<gait_model::Stride>,
+    bouts_done: Vec<gait_model::Bout>,
+    turns: usize,
+    device: String,
+    /// The stamp of the first sample: the core's times count from it.
+    t0_ns: Option<u64>,
+    /// Messages without a stamp, skipped (a time cannot be made up for them).
+    unstamped: u64,
+    outputs: Vec<Output>,
+}
+
+/// The sensor's tilt from the message's orientation (as `gait analyze` computes it).
+fn motion_up(m: &Orientation) -> [f64; 3] {
+    let q = m.orientation.unwrap_or_default();
+    gait_model::quat::up_in_sensor([q.w, q.x, q.y, q.z])
+}
+
+impl ParameterEstimatorNode {
+    fn sample(&self, m: &Orientation, ns: u64, t0: u64) -> PelvisSample {
+        let t_s = ns.saturating_sub(t0) as f64 * 1e-9;
+        // The same vertical acceleration and yaw rate the event detector reads.
+        let motion = motion_sample(m, t_s);
+        PelvisSample {
+            t_s,
+            vertical_acc_mps2: motion.vertical_acc_mps2,
+            yaw_rate_radps: motion.yaw_rate_radps,
+            angles_deg: [m.obliquity_deg, m.tilt_deg, m.rotation_deg],
+            up_in_sensor: motion_up(m),
+        }
+    }
+
+    fn event(m: &GaitEventMessage, ns: u64, t0: u64) -> Option<GaitEvent> {
+        let kind = match GaitEventType::try_from(m.r#type) {
+            Ok(GaitEventType::InitialContact) => EventKind::InitialContact,
+            Ok(GaitEventType::FinalContact) => EventKind::FinalContact,
+            _ => return None,
+        };
+        let side = match SideMessage::try_from(m.side) {
+            Ok(SideMessage::Left) => Side::Left,
+            Ok(SideMessage::Right) => Side::Right,
+            _ => Side::Unknown,
+        };
+        Some(GaitEvent {
+            t_s: ns.saturating_sub(t0) as f64 * 1e-9,
+            kind,
+            side,
+            bout: m.bout_index,
+            index: m.event_index,
+            step_period_s: 0.0,
+            decided_at_s: 0.0,
+            side_confidence: f64::from(m.confidence),
+        })
+    }
+
+    fn send(&mut self, outputs: &mut Vec<Output>, out: &mut Outbox) -> anyhow::Result<()> {
+        let t0 = self.t0_ns.unwrap_or(0);
+        let ts = |t_s: f64| Some(timestamp_from_ns(ns_at(t0, t_s)));
+        let header = |t_s: f64, device: &str| {
+            Some(Header {
+                stamp: ts(t_s),
+                seq: 0,
+                device_id: device.to_owned(),
+                frame_id: String::new(),
+            })
+        };
+        let p = *self.core.params();
+        for o in outputs.drain(..) {
+            match o {
+                Output::Step(s) => {
+                    println!(
+                        "step {:>4} {:<5} {:>5.2} m {:>5.2} s ({:.0} steps/min)",
+                        s.index,
+                        format!("{:?}", s.side).to_lowercase(),
+                        s.length_m,
+                        s.duration_s,
+                        60.0 / s.duration_s
+                    );
+                    self.steps_done.push(s);
+                    let m = StepMessage {
+                        header: header(s.end_s, &self.device),
+                        step_index: s.index,
+                        side: side_message(s.side) as i32,
+                        start_ic: ts(s.start_s),
+                        end_ic: ts(s.end_s),
+                        step_time_s: s.duration_s,
+                        step_length_m: s.length_m,
+                        pelvis_excursion_m: s.excursion_m,
+                        cadence_spm: 60.0 / s.duration_s,
+                        bout_index: s.bout,
+                        quality_flags: 0,
+                        heading_change_deg: s.heading_change_deg,
+                    };
+                    out.send(STEPS, m)?;
+                }
+                Output::Stride(s) => {
+                    self.strides_done.push(s);
+                    let m = StrideMessage {
+                        header: header(s.end_s, &self.device),
+                        stride_index: s.index,
+                        side: side_message(s.side) as i32,
+                        start_ic: ts(s.start_s),
+                        end_ic: ts(s.end_s),
+                        stride_time_s: s.duration_s,
+                        stride_length_m: s.length_m,
+                        speed_mps: s.speed_mps,
+                        stance_time_s: s.stance_s.unwrap_or(f64::NAN),
+                        swing_time_s: s.swing_s.unwrap_or(f64::NAN),
+                        double_support_time_s: s.double_support_s.unwrap_or(f64::NAN),
+                        stance_percent: s.stance_s.map_or(f64::NAN, |x| 100.0 * x / s.duration_s),
+                        swing_percent: s.swing_s.map_or(f64::NAN, |x| 100.0 * x / s.duration_s),
+                        bout_index: s.bout,
+                        quality_flags: 0,
+                    };
+                    out.send(STRIDES, m)?;
+                }
+                Output::Bout(b) => {
+                    println!(
+                        "bout {}: {} steps in {:.1} s, cadence {:.1} steps/min, speed {:.2} m/s, stride length {:.2} m",
+                        b.index,
+                        b.n_steps,
+                        b.end_s - b.start_s,
+                        b.cadence_steps_per_min,
+                        b.walking_speed_mps,
+                        b.stride_length_m.mean
+                    );
+                    self.bouts_done.push(b.clone());
+                    let m = WalkingBout {
+                        header: header(b.end_s, &self.device),
+                        bout_index: b.index,
+                        start: ts(b.start_s),
+                        end: ts(b.end_s),
+                        steps: b.n_steps as u32,
+                        turns: 0,
+                        cadence_spm: Some(Statistic {
+                            mean: b.cadence_steps_per_min,
+                            sd: f64::NAN,
+                            count: b.n_steps as u32,
+                        }),
+                        speed_mps: Some(Statistic {
+                            mean: b.walking_speed_mps,
+                            sd: f64::NAN,
+                            count: b.n_strides as u32,
+                        }),
+                        step_length_m: statistic(&b.step_length_m),
+                        stride_length_m: statistic(&b.stride_length_m),
+                        step_time_s: statistic(&b.step_time_s),
+                        stride_time_s: statistic(&b.stride_time_s),
+                        stance_percent: statistic(&b.stance_percent),
+                        swing_percent: statistic(&Stat {
+                            mean: 100.0 - b.stance_percent.mean,
+                            ..b.stance_percent
+                        }),
+                        step_time_cv_percent: b.step_time_cv_percent,
+                        step_time_asymmetry_percent: b.step_time_asymmetry_percent,
+                        step_length_asymmetry_percent: b.step_length_asymmetry_percent,
+                        pelvis_curves: b
+                            .pelvis
+                            .iter()
+                            .map(|c| CycleCurve {
+                                angle: c.angle.into(),
+                                mean_deg: c.mean_deg.clone(),
+                                sd_deg: c.sd_deg.clone(),
+                                cycles: c.cycles as u32,
+                                side: side_message(c.side) as i32,
+                            })
+                            .collect(),
+                        parameters: [
+                            ("leg_length_m".to_owned(), p.leg_length_m.to_string()),
+                            (
+                                "step_length_factor".to_owned(),
+                                p.step_length_factor.to_string(),
+                            ),
+                        ]
+                        .into(),
+                        open: false,
+                    };
+                    out.send(BOUTS, m)?;
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+impl NodeOperator for ParameterEstimatorNode {
+    type Args = ParameterEstimatorArgs;
+    type Input = Input;
+    const NAME: &'static str = "parameter-estimator";
+    const ABOUT: &'static str =
+        "gait/<device>/orientation + events -> gait/<device>/steps, strides and walking bouts";
+
+    fn new(args: ParameterEstimatorArgs, device: &str) -> anyhow::Result<Self> {
+        anyhow::ensure!(
+            args.leg_length.is_finite() && (0.3..=1.5).contains(&args.leg_length),
+            "--leg-length {}: give the sensor's height above the floor in metres (0.3–1.5)",
+            args.leg_length
+        );
+        let params = EstimatorParams {
+            leg_length_m: args.leg_length,
+            step_length_factor: args.step_factor,
+            ..EstimatorParams::default()
+        };
+        Ok(ParameterEstimatorNode {
+            core: ParameterEstimator::new(params),
+            steps_done: Vec::new(),
+            strides_done: Vec::new(),
+            bouts_done: Vec::new(),
+            turns: 0,
+            device: device.to_owned(),
+            t0_ns: None,
+            unstamped: 0,
+            outputs: Vec::new(),
+        })
+    }
+
+    fn wiring(&self) -> Wiring<Input> {
+        Wiring::new()
+            .input(ORIENTATION, Input::Sample)
+            .input(EVENTS, Input::Event)
+            .input(TURNS, Input::Turn)
+            .output(STEPS)
+            .output(STRIDES)
+            .output(BOUTS)
+    }
+
+    fn push(&mut self, input: Input, out: &mut Outbox) -> anyhow::Result<()> {
+        let core_input = match input {
+            Input::Turn(_) => {
+                self.turns += 1;
+                return Ok(());
+            }
+            Input::Sample(m) => {
+                let Some(ns) = m.stamp_ns() else {
+                    self.unstamped += 1;
+                    return Ok(());
+                };
+                let t0 = *self.t0_ns.get_or_insert(ns);
+                EstimatorInput::Sample(self.sample(&m, ns, t0))
+            }
+            Input::Event(m) => {
+                let Some(ns) = m.stamp_ns() else {
+                    self.unstamped += 1;
+                    return Ok(());
+                };
+                // An event before any sample has nothing to be measured on.
+                let Some(t0) = self.t0_ns else { return Ok(()) };
+                let Some(e) = Self::event(&m, ns, t0) else {
+                    return Ok(());
+                };
+                EstimatorInput::Event(e)
+            }
+        };
+        let mut outputs = std::mem::take(&mut self.outputs);
+        Operator::push(&mut self.core, core_input, &mut outputs);
+        let sent = self.send(&mut outputs, out);
+        self.outputs = outputs;
+        sent
+    }
+
+    fn finish(&mut self, out: &mut Outbox) -> anyhow::Result<()> {
+        let mut outputs = Vec::new();
+        Operator::finish(&mut self.core, &mut outputs);
+        self.send(&mut outputs, out)?;
+        let session = gait_parameters::session::Session {
+            steps: &self.steps_done,
+            strides: &self.strides_done,
+            bouts: &self.bouts_done,
+            turns: self.turns,
+        };
+        if !self.bouts_done.is_empty() {
+            println!("\n{}", session.table());
+        }
+        Ok(())
+    }
+
+    fn report(&self, status: &Counters) {
+        let c = self.core.counters;
+        status.set("short_bouts", c.short_bouts as f64);
+        status.set("unsteady_posture_bouts", c.unsteady_posture_bouts as f64);
+        status.set(
+            "implausible_excursion_bouts",
+            c.implausible_excursion_bouts as f64,
+        );
+        status.set("late_events", c.late_events as f64);
+        status.set("unstamped_messages", self.unstamped as f64);
+    }
+}

@@ -1,621 +1,460 @@
-//! MCAP recordings: writing ([`RecordingWriter`]), reading ([`Recording`]), and recovery of a
-//! file whose writer was killed ([`recover`]). The recorder node (`gait-recorder`, `gait record`)
-//! is in [`node`].
+//! The recorder node: subscribes to `gait/**` (configurable) and writes every message to MCAP.
 //!
-//! Every channel carries the protobuf schema of its messages (a self-contained
-//! FileDescriptorSet), so Foxglove or any MCAP reader decodes the file with nothing else.
-//! Topics are the Zenoh keys as they are (`gait/lb01/imu/raw`).
-
-pub mod node;
-
-use std::collections::{BTreeMap, HashMap};
-use std::fs::File;
-use std::io::BufWriter;
+//! The Zenoh receive side only stamps and queues samples; a dedicated writer thread compresses,
+//! writes and flushes (at least once per `--flush-interval-ms`, default 500 ms), so disk I/O
+//! never stalls the bus. A full queue back-pressures the publishers (they use `Block`) instead
+//! of losing messages.
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::Ordering;
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
-use mcap::records::{MessageHeader, Metadata};
+use anyhow::{Context, bail};
+use gait_runtime::{BusArgs, Counters, Node, schema_of};
+use gait_schemas::v1::{HeaderOnly, StatusLevel};
+use prost::Message;
+use tokio::sync::mpsc;
+use zenoh::handlers::FifoChannel;
 
-/// Errors of reading and writing recordings.
-#[derive(Debug, thiserror::Error)]
-pub enum RecordingError {
-    #[error("{path}: {source}")]
-    Io {
-        path: PathBuf,
-        source: std::io::Error,
-    },
-    #[error("{path}: not a valid MCAP file: {source}")]
-    Mcap {
-        path: PathBuf,
-        source: mcap::McapError,
-    },
-    #[error("{path}: the file has no summary (was the writer killed?); run `gait recover {path}`")]
-    Unfinished { path: PathBuf },
-    #[error("schema `{0}` is unknown to this build; messages of it cannot be described")]
-    UnknownSchema(String),
-    #[error("{0} already exists; choose another output or remove it")]
-    Exists(PathBuf),
-    #[error(
-        "{0} exists: an unfinished recording? Recover it with `gait recover {0}`, or remove it"
-    )]
-    PartExists(PathBuf),
-    #[error("{0} is the input; choose another output (nothing was written)")]
-    OutputIsInput(PathBuf),
-}
+use gait_io::{Compression, RecordingWriter, WriterOptions};
 
-/// Compression of the chunks of a recording.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
-pub enum Compression {
-    #[default]
-    Zstd,
-    Lz4,
-    None,
-}
-
-impl Compression {
-    fn to_mcap(self) -> Option<mcap::Compression> {
-        match self {
-            Compression::Zstd => Some(mcap::Compression::Zstd),
-            Compression::Lz4 => Some(mcap::Compression::Lz4),
-            Compression::None => None,
-        }
-    }
-}
-
-/// The path a recording has while it is being written.
-pub fn part_path(path: &Path) -> PathBuf {
-    let mut name = path.as_os_str().to_owned();
-    name.push(".part");
-    PathBuf::from(name)
-}
-
-/// Writes an MCAP file to `<path>.part` and renames it to `<path>` when finished, so a
-/// half-written file is never mistaken for a complete one.
-pub struct RecordingWriter {
-    writer: mcap::Writer<BufWriter<File>>,
-    path: PathBuf,
-    part: PathBuf,
-    schemas: HashMap<String, u16>,
-    channels: HashMap<String, u16>,
-    messages: BTreeMap<String, u64>,
-}
-
-/// Options of a new recording.
-#[derive(Debug, Clone)]
-pub struct WriterOptions {
+/// Options of `gait record` / `gait-recorder`.
+#[derive(clap::Args, Debug, Clone)]
+pub struct RecordArgs {
+    #[command(flatten)]
+    pub bus: BusArgs,
+    /// A directory (the file is named <UTC start>_<device>.mcap) or a file path ending in .mcap
+    #[arg(short, long, default_value = "recordings")]
+    pub output: PathBuf,
+    /// Key expressions to record
+    #[arg(long, value_delimiter = ',', default_value = "gait/**")]
+    pub topics: Vec<String>,
+    /// Device id used in the file name and for this node's status topic
+    #[arg(long, env = "GAIT_DEVICE", default_value = "lb01")]
+    pub device: String,
+    /// Node name (status topic gait/<device>/status/<name>)
+    #[arg(long, env = "GAIT_NODE_NAME", default_value = "recorder")]
+    pub name: String,
+    #[arg(long, default_value = "zstd", value_parser = clap::builder::TypedValueParser::try_map(
+        clap::builder::PossibleValuesParser::new(Compression::NAMES),
+        |s| s.parse::<Compression>(),
+    ))]
     pub compression: Compression,
-    pub chunk_size: u64,
+    /// Close the current chunk and flush it to disk at least this often
+    #[arg(long, default_value_t = 500)]
+    pub flush_interval_ms: u64,
+    /// Opaque session id stored in the recording (default: random)
+    #[arg(long)]
+    pub session: Option<String>,
+    /// Session metadata KEY=VALUE, e.g. protocol=10MWT subject=S017 leg_length_m=0.92 (never a name)
+    #[arg(long = "meta", value_parser = parse_key_value)]
+    pub meta: Vec<(String, String)>,
+    /// Launch file to store in the recording
+    #[arg(long, env = "GAIT_LAUNCH_FILE")]
+    pub launch_file: Option<PathBuf>,
+    /// Stop after this many messages have been written
+    #[arg(long)]
+    pub max_messages: Option<u64>,
+    /// Replace the output file if it exists
+    #[arg(long)]
     pub overwrite: bool,
+    /// Check the options, print what the node reads and writes (JSON) and exit
+    #[arg(long, hide = true)]
+    pub wiring: bool,
 }
 
-impl Default for WriterOptions {
-    fn default() -> Self {
-        WriterOptions {
-            compression: Compression::Zstd,
-            chunk_size: 1 << 20,
-            overwrite: false,
-        }
+fn parse_key_value(s: &str) -> Result<(String, String), String> {
+    let (k, v) = s
+        .split_once('=')
+        .ok_or_else(|| format!("`{s}` is not KEY=VALUE"))?;
+    const IDENTIFYING: &[&str] = &[
+        "name",
+        "patient",
+        "patient_name",
+        "first_name",
+        "last_name",
+        "surname",
+        "birth_date",
+        "dob",
+        "address",
+        "phone",
+        "email",
+    ];
+    if IDENTIFYING.contains(&k.to_ascii_lowercase().as_str()) {
+        return Err(format!(
+            "`{k}` would identify a patient; store an opaque subject code instead (e.g. subject=S017)"
+        ));
+    }
+    if k.eq_ignore_ascii_case("subject") {
+        check_subject_code(v)?;
+    }
+    Ok((k.to_owned(), v.to_owned()))
+}
+
+/// A subject code is opaque: 1–24 letters, digits, `-` or `_`, with at least one digit (S017,
+/// 2024-HA-003), so a name cannot pass for one.
+pub fn check_subject_code(v: &str) -> Result<(), String> {
+    let ok = (1..=24).contains(&v.len())
+        && v.bytes()
+            .all(|b| b.is_ascii_alphanumeric() || b == b'-' || b == b'_')
+        && v.bytes().any(|b| b.is_ascii_digit());
+    if ok {
+        Ok(())
+    } else {
+        Err(format!(
+            "subject `{v}` is not an opaque code: use 1–24 letters, digits, - or _ with at least one digit (e.g. S017), never a name"
+        ))
     }
 }
 
-impl RecordingWriter {
-    /// A recording written to `<path>.part` (what `gait recover` looks for after a kill).
-    pub fn create(path: &Path, options: &WriterOptions) -> Result<RecordingWriter, RecordingError> {
-        Self::create_through(path, &part_path(path), options)
-    }
+/// What a finished recording holds (nothing, with no path, for `--wiring`).
+#[derive(Debug, Clone, Default)]
+pub struct RecordOutcome {
+    pub path: PathBuf,
+    pub messages: BTreeMap<String, u64>,
+    /// Messages received but not recorded, by reason.
+    pub skipped: BTreeMap<String, u64>,
+}
 
-    /// A recording written to `part` while unfinished, renamed to `path` by [`Self::finish`].
-    pub fn create_through(
-        path: &Path,
-        part: &Path,
-        options: &WriterOptions,
-    ) -> Result<RecordingWriter, RecordingError> {
-        if path.exists() && !options.overwrite {
-            return Err(RecordingError::Exists(path.to_owned()));
-        }
-        if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-            std::fs::create_dir_all(dir).map_err(|source| RecordingError::Io {
-                path: dir.to_owned(),
-                source,
-            })?;
-        }
-        let part = part.to_owned();
-        // Never truncate an existing `.part`: it may be a killed recording awaiting recovery.
-        let file = File::create_new(&part).map_err(|source| match source.kind() {
-            std::io::ErrorKind::AlreadyExists => RecordingError::PartExists(part.clone()),
-            _ => RecordingError::Io {
-                path: part.clone(),
-                source,
-            },
-        })?;
-        let writer = mcap::WriteOptions::new()
-            .compression(options.compression.to_mcap())
-            .chunk_size(Some(options.chunk_size))
-            .profile("")
-            .library(format!("gait-lab/{}", env!("CARGO_PKG_VERSION")))
-            .create(BufWriter::with_capacity(1 << 20, file))
-            .map_err(|source| RecordingError::Mcap {
-                path: part.clone(),
-                source,
-            })?;
-        Ok(RecordingWriter {
-            writer,
-            path: path.to_owned(),
-            part,
-            schemas: HashMap::new(),
-            channels: HashMap::new(),
-            messages: BTreeMap::new(),
-        })
-    }
-
-    fn mcap_err(&self, source: mcap::McapError) -> RecordingError {
-        RecordingError::Mcap {
-            path: self.part.clone(),
-            source,
-        }
-    }
-
-    /// Channel id of `topic`, declaring it (and its schema) on first use.
-    pub fn channel(&mut self, topic: &str, schema_name: &str) -> Result<u16, RecordingError> {
-        if let Some(&id) = self.channels.get(topic) {
-            return Ok(id);
-        }
-        let schema_id = match self.schemas.get(schema_name) {
-            Some(&id) => id,
-            None => {
-                let data = gait_schemas::schema_for(schema_name)
-                    .map_err(|_| RecordingError::UnknownSchema(schema_name.to_owned()))?;
-                let id = self
-                    .writer
-                    .add_schema(schema_name, "protobuf", &data)
-                    .map_err(|e| self.mcap_err(e))?;
-                self.schemas.insert(schema_name.to_owned(), id);
-                id
-            }
-        };
-        let id = self
-            .writer
-            .add_channel(schema_id, topic, "protobuf", &BTreeMap::new())
-            .map_err(|e| self.mcap_err(e))?;
-        self.channels.insert(topic.to_owned(), id);
-        Ok(id)
-    }
-
-    /// Writes one message. `log_time` and `publish_time` are Unix-epoch nanoseconds.
-    pub fn write(
-        &mut self,
-        topic: &str,
-        schema_name: &str,
+enum Item {
+    Message {
+        topic: String,
+        schema: String,
         sequence: u32,
         log_time: u64,
         publish_time: u64,
-        data: &[u8],
-    ) -> Result<(), RecordingError> {
-        let channel_id = self.channel(topic, schema_name)?;
-        self.writer
-            .write_to_known_channel(
-                &MessageHeader {
-                    channel_id,
+        data: Vec<u8>,
+    },
+    Flush,
+}
+
+/// Receive time as Unix ns: wall clock at start plus a monotonic offset, so an NTP step during
+/// a session cannot reorder messages; never 0.
+struct ReceiveClock {
+    wall_start_ns: u64,
+    start: Instant,
+}
+
+impl ReceiveClock {
+    fn new() -> Self {
+        ReceiveClock {
+            wall_start_ns: SystemTime::now()
+                .duration_since(UNIX_EPOCH)
+                .map_or(1, |d| d.as_nanos() as u64)
+                .max(1),
+            start: Instant::now(),
+        }
+    }
+    fn now_ns(&self) -> u64 {
+        self.wall_start_ns + self.start.elapsed().as_nanos() as u64
+    }
+}
+
+fn output_path(output: &Path, device: &str) -> PathBuf {
+    if output.extension().is_some_and(|e| e == "mcap") {
+        return output.to_owned();
+    }
+    let stamp = chrono::Utc::now().format("%Y%m%d-%H%M%S");
+    let mut path = output.join(format!("{stamp}_{device}.mcap"));
+    let mut n = 2;
+    while path.exists() || gait_io::part_path(&path).exists() {
+        path = output.join(format!("{stamp}_{device}-{n}.mcap"));
+        n += 1;
+    }
+    path
+}
+
+/// Runs the recorder until SIGINT/SIGTERM (or `--max-messages`), then finishes the file.
+pub async fn run(args: RecordArgs) -> anyhow::Result<RecordOutcome> {
+    if args.wiring {
+        // It reads whatever matches --topics and needs nothing in particular.
+        gait_runtime::print_wiring("recorder", &[], &[]);
+        return Ok(RecordOutcome::default());
+    }
+    let node = Node::open(&args.name, &args.device, &args.bus).await?;
+    let path = output_path(&args.output, &args.device);
+    let options = WriterOptions {
+        compression: args.compression,
+        overwrite: args.overwrite,
+        ..Default::default()
+    };
+    let mut writer = RecordingWriter::create(&path, &options)?;
+    write_start_metadata(&mut writer, &args)?;
+    writer.flush()?;
+    tracing::info!("recording {} to {}", args.topics.join(","), path.display());
+
+    let counters = node.counters.clone();
+    let (tx, rx) = mpsc::channel::<Item>(64 * 1024);
+    let writer_thread = spawn_writer(writer, rx, counters.clone(), args.max_messages);
+
+    let clock = Arc::new(ReceiveClock::new());
+    let mut receivers = Vec::new();
+    for topic in &args.topics {
+        let subscriber = node
+            .session
+            .declare_subscriber(topic.clone())
+            .with(FifoChannel::new(gait_runtime::bus::INBOX_CAPACITY))
+            .await
+            .map_err(|e| anyhow::anyhow!("cannot subscribe to {topic}: {e}"))?;
+        let tx = tx.clone();
+        let clock = clock.clone();
+        let counters = counters.clone();
+        receivers.push(tokio::spawn(async move {
+            let mut warned = std::collections::HashSet::new();
+            while let Ok(sample) = subscriber.recv_async().await {
+                let log_time = clock.now_ns();
+                counters.messages_in.fetch_add(1, Ordering::Relaxed);
+                let topic = sample.key_expr().as_str().to_owned();
+                let data = sample.payload().to_bytes().into_owned();
+                let schema = match schema_of(&sample) {
+                    Some(s) if gait_schemas::is_known(&s) => s,
+                    other => {
+                        let reason = if other.is_some() {
+                            "unknown_schema"
+                        } else {
+                            "no_schema"
+                        };
+                        skip(&counters, reason, &topic, &mut warned, other.as_deref());
+                        continue;
+                    }
+                };
+                // Foxglove's schemas carry no gait header (FrameTransform: field 1 is a timestamp).
+                let header = if schema.starts_with("foxglove.") {
+                    Ok(HeaderOnly::default())
+                } else {
+                    HeaderOnly::decode(data.as_slice())
+                };
+                let sequence = match header {
+                    Ok(h) => h.header.map_or(0, |h| h.seq as u32),
+                    Err(_) => {
+                        skip(&counters, "undecodable", &topic, &mut warned, Some(&schema));
+                        continue;
+                    }
+                };
+                let publish_time = sample
+                    .timestamp()
+                    .and_then(|t| {
+                        t.get_time()
+                            .to_system_time()
+                            .duration_since(UNIX_EPOCH)
+                            .ok()
+                    })
+                    .map_or(log_time, |d| d.as_nanos() as u64)
+                    .max(1);
+                let item = Item::Message {
+                    topic,
+                    schema,
                     sequence,
                     log_time,
                     publish_time,
-                },
-                data,
-            )
-            .map_err(|e| self.mcap_err(e))?;
-        *self.messages.entry(topic.to_owned()).or_default() += 1;
-        Ok(())
-    }
-
-    pub fn write_metadata(
-        &mut self,
-        name: &str,
-        metadata: BTreeMap<String, String>,
-    ) -> Result<(), RecordingError> {
-        self.writer
-            .write_metadata(&Metadata {
-                name: name.to_owned(),
-                metadata,
-            })
-            .map_err(|e| self.mcap_err(e))
-    }
-
-    /// Closes the current chunk and flushes it to disk: everything written so far survives a kill.
-    pub fn flush(&mut self) -> Result<(), RecordingError> {
-        self.writer.flush().map_err(|e| self.mcap_err(e))?;
-        Ok(())
-    }
-
-    /// Messages written per topic.
-    pub fn messages(&self) -> &BTreeMap<String, u64> {
-        &self.messages
-    }
-
-    /// Writes the summary and index, syncs, and renames `<path>.part` to `<path>`.
-    pub fn finish(mut self) -> Result<PathBuf, RecordingError> {
-        self.writer.finish().map_err(|e| self.mcap_err(e))?;
-        let part = self.part.clone();
-        let path = self.path.clone();
-        let buffered = self.writer.into_inner();
-        let file = buffered.into_inner().map_err(|e| RecordingError::Io {
-            path: part.clone(),
-            source: e.into_error(),
-        })?;
-        file.sync_all().map_err(|source| RecordingError::Io {
-            path: part.clone(),
-            source,
-        })?;
-        std::fs::rename(&part, &path).map_err(|source| RecordingError::Io {
-            path: path.clone(),
-            source,
-        })?;
-        Ok(path)
-    }
-
-    /// Gives up: removes the partial file (used when the input turned out to be bad).
-    pub fn abandon(self) {
-        let part = self.part.clone();
-        drop(self);
-        let _ = std::fs::remove_file(part);
-    }
-}
-
-/// A recording opened for reading (memory-mapped).
-pub struct Recording {
-    pub path: PathBuf,
-    map: memmap2::Mmap,
-}
-
-/// One message of a recording, owned.
-#[derive(Debug, Clone, PartialEq)]
-pub struct RecordedMessage {
-    pub topic: String,
-    pub schema_name: String,
-    pub sequence: u32,
-    pub log_time: u64,
-    pub publish_time: u64,
-    pub data: Vec<u8>,
-}
-
-impl Recording {
-    pub fn open(path: &Path) -> Result<Recording, RecordingError> {
-        let file = File::open(path).map_err(|source| RecordingError::Io {
-            path: path.to_owned(),
-            source,
-        })?;
-        // SAFETY: the file is only read; a recording being rewritten underneath is not supported.
-        let map = unsafe { memmap2::Mmap::map(&file) }.map_err(|source| RecordingError::Io {
-            path: path.to_owned(),
-            source,
-        })?;
-        Ok(Recording {
-            path: path.to_owned(),
-            map,
-        })
-    }
-
-    pub fn bytes(&self) -> &[u8] {
-        &self.map
-    }
-
-    fn err(&self, source: mcap::McapError) -> RecordingError {
-        RecordingError::Mcap {
-            path: self.path.clone(),
-            source,
-        }
-    }
-
-    /// The summary (channels, schemas, statistics, indexes). A file without one is unfinished.
-    pub fn summary(&self) -> Result<mcap::Summary, RecordingError> {
-        match mcap::Summary::read(&self.map) {
-            Ok(Some(summary)) => Ok(summary),
-            Ok(None) => Err(RecordingError::Unfinished {
-                path: self.path.clone(),
-            }),
-            Err(_) => Err(RecordingError::Unfinished {
-                path: self.path.clone(),
-            }),
-        }
-    }
-
-    /// All messages in file order. Fails on the first damaged record.
-    pub fn messages(
-        &self,
-    ) -> Result<impl Iterator<Item = Result<RecordedMessage, RecordingError>> + '_, RecordingError>
-    {
-        let stream = mcap::MessageStream::new(&self.map).map_err(|e| self.err(e))?;
-        Ok(stream.map(move |m| m.map(owned).map_err(|e| self.err(e))))
-    }
-
-    /// Metadata records by name.
-    pub fn metadata(&self) -> Result<BTreeMap<String, BTreeMap<String, String>>, RecordingError> {
-        let summary = self.summary()?;
-        let mut out = BTreeMap::new();
-        for index in &summary.metadata_indexes {
-            let record = mcap::read::metadata(&self.map, index).map_err(|e| self.err(e))?;
-            out.insert(record.name, record.metadata);
-        }
-        Ok(out)
-    }
-}
-
-fn owned(m: mcap::Message<'_>) -> RecordedMessage {
-    RecordedMessage {
-        topic: m.channel.topic.clone(),
-        schema_name: m
-            .channel
-            .schema
-            .as_ref()
-            .map(|s| s.name.clone())
-            .unwrap_or_default(),
-        sequence: m.sequence,
-        log_time: m.log_time,
-        publish_time: m.publish_time,
-        data: m.data.into_owned(),
-    }
-}
-
-/// What [`recover`] salvaged.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct Recovered {
-    pub messages: u64,
-    pub metadata_records: u64,
-    /// Why reading stopped (the damaged tail), if it did not reach a clean end.
-    pub stopped_at: Option<String>,
-}
-
-/// Rewrites an unfinished (killed) or damaged recording into a complete one: every message and
-/// metadata record up to the first damaged record is kept, in order, with its original times.
-///
-/// The input is never written: an output that is the input (under any name) is refused, and the
-/// unfinished output is a hidden temporary file beside it, never `<output>.part` (which is the
-/// input when a `NAME.mcap.part` is recovered into `NAME.mcap`).
-pub fn recover(input: &Path, output: &Path, overwrite: bool) -> Result<Recovered, RecordingError> {
-    if gait_runtime::files::refuse_overwriting_inputs(output, &[input]).is_err() {
-        return Err(RecordingError::OutputIsInput(output.to_owned()));
-    }
-    let source = Recording::open(input)?;
-    let bytes = source.bytes();
-    if !bytes.starts_with(mcap::MAGIC) {
-        return Err(source.err(mcap::McapError::BadMagic));
-    }
-    let options = WriterOptions {
-        overwrite,
-        ..Default::default()
-    };
-    let temporary = gait_runtime::files::temporary_path_beside(output);
-    let mut out = RecordingWriter::create_through(output, &temporary, &options)?;
-    let mut recovered = Recovered {
-        messages: 0,
-        metadata_records: 0,
-        stopped_at: None,
-    };
-    let lenient = mcap::read::Options::IgnoreEndMagic.into();
-    let stream = match mcap::MessageStream::new_with_options(bytes, lenient) {
-        Ok(s) => s,
-        Err(e) => {
-            out.abandon();
-            return Err(source.err(e));
-        }
-    };
-    for message in stream {
-        match message {
-            Ok(m) => {
-                let m = owned(m);
-                if let Err(e) = out.write(
-                    &m.topic,
-                    &m.schema_name,
-                    m.sequence,
-                    m.log_time,
-                    m.publish_time,
-                    &m.data,
-                ) {
-                    out.abandon();
-                    return Err(e);
+                    data,
+                };
+                if tx.send(item).await.is_err() {
+                    break;
                 }
-                recovered.messages += 1;
             }
-            Err(e) => {
-                recovered.stopped_at = Some(e.to_string());
-                break;
+        }));
+    }
+    let status = node.start_status().await?;
+    counters.report(StatusLevel::Ok, format!("recording to {}", path.display()));
+
+    let mut ticker = tokio::time::interval(Duration::from_millis(args.flush_interval_ms.max(10)));
+    let shutdown = gait_runtime::shutdown_signal();
+    tokio::pin!(shutdown);
+    loop {
+        tokio::select! {
+            _ = &mut shutdown => break,
+            _ = ticker.tick() => {
+                if tx.send(Item::Flush).await.is_err() { break; }
+                counters.set("queue_depth", (tx.max_capacity() - tx.capacity()) as f64);
             }
         }
-    }
-    if let Ok(records) = mcap::read::LinearReader::new_with_options(bytes, lenient) {
-        for record in records {
-            match record {
-                Ok(mcap::records::Record::Metadata(m)) => {
-                    if let Err(e) = out.write_metadata(&m.name, m.metadata) {
-                        out.abandon();
-                        return Err(e);
-                    }
-                    recovered.metadata_records += 1;
-                }
-                Ok(_) => {}
-                Err(_) => break,
-            }
+        if writer_thread.is_finished() {
+            break;
         }
     }
-    let mut note = BTreeMap::new();
-    note.insert("source".to_owned(), input.display().to_string());
-    note.insert("messages".to_owned(), recovered.messages.to_string());
-    note.insert(
-        "stopped_at".to_owned(),
-        recovered
-            .stopped_at
+    // Drain what is already on its way: stop when the inbound stream has been quiet a moment.
+    let drain_deadline = Instant::now() + Duration::from_secs(5);
+    let mut last = counters.messages_in.load(Ordering::Relaxed);
+    while Instant::now() < drain_deadline && !writer_thread.is_finished() {
+        tokio::time::sleep(Duration::from_millis(250)).await;
+        let now = counters.messages_in.load(Ordering::Relaxed);
+        if now == last {
+            break;
+        }
+        last = now;
+    }
+    for r in &receivers {
+        r.abort();
+    }
+    drop(status);
+    drop(tx);
+    let result = tokio::task::spawn_blocking(move || writer_thread.join())
+        .await
+        .context("writer thread")?;
+    let (path, messages) = match result {
+        Ok(r) => r?,
+        Err(_) => bail!(
+            "the writer thread panicked; the partial file is {}.part",
+            path.display()
+        ),
+    };
+    let _ = node.close().await;
+    let skipped = counters
+        .named()
+        .into_iter()
+        .filter_map(|(k, v)| k.strip_prefix("skipped_").map(|r| (r.to_owned(), v as u64)))
+        .collect();
+    Ok(RecordOutcome {
+        path,
+        messages,
+        skipped,
+    })
+}
+
+fn skip(
+    counters: &Counters,
+    reason: &str,
+    topic: &str,
+    warned: &mut std::collections::HashSet<String>,
+    schema: Option<&str>,
+) {
+    counters.dropped.fetch_add(1, Ordering::Relaxed);
+    counters.count(&format!("skipped_{reason}"), 1.0);
+    if warned.insert(format!("{reason}{topic}")) {
+        tracing::warn!(
+            "not recording {topic}: {reason} (schema {:?}); counted in status as skipped_{reason}",
+            schema.unwrap_or("none")
+        );
+    }
+}
+
+fn write_start_metadata(writer: &mut RecordingWriter, args: &RecordArgs) -> anyhow::Result<()> {
+    let mut session = BTreeMap::new();
+    session.insert(
+        "session_id".to_owned(),
+        args.session
             .clone()
-            .unwrap_or_else(|| "end of file".into()),
+            .unwrap_or_else(|| uuid::Uuid::new_v4().to_string()),
     );
-    out.write_metadata("recovery", note)?;
-    out.finish()?;
-    Ok(recovered)
+    session.insert("device_id".to_owned(), args.device.clone());
+    session.insert("start_time".to_owned(), chrono::Utc::now().to_rfc3339());
+    session.insert("topics".to_owned(), args.topics.join(","));
+    for (k, v) in &args.meta {
+        session.insert(k.clone(), v.clone());
+    }
+    writer.write_metadata("session", session)?;
+    let mut software = BTreeMap::new();
+    software.insert("name".to_owned(), "gait-lab".to_owned());
+    software.insert("version".to_owned(), gait_runtime::VERSION.to_owned());
+    software.insert("recorder".to_owned(), args.name.clone());
+    writer.write_metadata("software", software)?;
+    if let Some(launch) = &args.launch_file {
+        let text = std::fs::read_to_string(launch)
+            .with_context(|| format!("cannot read launch file {}", launch.display()))?;
+        let mut meta = BTreeMap::new();
+        meta.insert(
+            "file".to_owned(),
+            launch
+                .file_name()
+                .map(|n| n.to_string_lossy().into_owned())
+                .unwrap_or_default(),
+        );
+        meta.insert("text".to_owned(), text);
+        writer.write_metadata("launch", meta)?;
+    }
+    Ok(())
+}
+
+type WriterResult = anyhow::Result<(PathBuf, BTreeMap<String, u64>)>;
+
+fn spawn_writer(
+    mut writer: RecordingWriter,
+    mut rx: mpsc::Receiver<Item>,
+    counters: Arc<Counters>,
+    max_messages: Option<u64>,
+) -> std::thread::JoinHandle<WriterResult> {
+    std::thread::Builder::new()
+        .name("mcap-writer".into())
+        .spawn(move || {
+            let mut written = 0u64;
+            let mut dirty = false;
+            while let Some(item) = rx.blocking_recv() {
+                match item {
+                    Item::Message {
+                        topic,
+                        schema,
+                        sequence,
+                        log_time,
+                        publish_time,
+                        data,
+                    } => {
+                        if let Err(e) =
+                            writer.write(&topic, &schema, sequence, log_time, publish_time, &data)
+                        {
+                            counters.report(StatusLevel::Error, e.to_string());
+                            return Err(e.into());
+                        }
+                        counters.messages_out.fetch_add(1, Ordering::Relaxed);
+                        counters.count("bytes_in", data.len() as f64);
+                        written += 1;
+                        dirty = true;
+                        if max_messages.is_some_and(|m| written >= m) {
+                            break;
+                        }
+                    }
+                    Item::Flush if dirty => {
+                        writer.flush()?;
+                        dirty = false;
+                    }
+                    Item::Flush => {}
+                }
+            }
+            let messages = writer.messages().clone();
+            let path = writer.finish()?;
+            Ok((path, messages))
+        })
+        .expect("spawning the writer thread")
+}
+
+/// Prints what a finished recording holds (to stderr, like all logs).
+pub fn print_outcome(outcome: &RecordOutcome) {
+    if outcome.path.as_os_str().is_empty() {
+        return;
+    }
+    let total: u64 = outcome.messages.values().sum();
+    eprintln!("recorded {total} messages to {}", outcome.path.display());
+    for (topic, n) in &outcome.messages {
+        eprintln!("  {n:>9}  {topic}");
+    }
+    for (reason, n) in &outcome.skipped {
+        eprintln!("  skipped {n} messages: {reason}");
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use gait_schemas::v1::ImuRaw;
-    use prost::Message;
 
-    fn imu(seq: u64) -> Vec<u8> {
-        let mut m = ImuRaw {
-            acc_x: seq as i32,
-            ..Default::default()
-        };
-        gait_schemas::Stamped::header_mut(&mut m).seq = seq;
-        m.encode_to_vec()
+    #[test]
+    fn identifying_metadata_is_refused() {
+        assert!(parse_key_value("subject=S017").is_ok());
+        assert!(parse_key_value("Patient_Name=Ana").is_err());
+        assert!(parse_key_value("novalue").is_err());
+        assert!(parse_key_value("subject=Ana Lopez").is_err());
+        assert!(parse_key_value("subject=Ana").is_err());
+        assert!(parse_key_value("subject=2024-HA-003").is_ok());
     }
 
     #[test]
-    fn write_finish_read_back() {
-        let dir = tempfile::tempdir().unwrap();
-        let path = dir.path().join("a.mcap");
-        let mut w = RecordingWriter::create(&path, &WriterOptions::default()).unwrap();
-        for i in 0..1000u64 {
-            w.write(
-                "gait/lb01/imu/raw",
-                "gait.v1.ImuRaw",
-                i as u32,
-                1_000 + i,
-                900 + i,
-                &imu(i),
-            )
-            .unwrap();
-        }
-        w.write_metadata("session", [("id".to_owned(), "s1".to_owned())].into())
-            .unwrap();
-        assert!(part_path(&path).exists());
-        w.finish().unwrap();
-        assert!(!part_path(&path).exists());
-        let r = Recording::open(&path).unwrap();
-        let summary = r.summary().unwrap();
-        assert_eq!(summary.stats.unwrap().message_count, 1000);
-        let all: Vec<_> = r.messages().unwrap().collect::<Result<_, _>>().unwrap();
-        assert_eq!(all.len(), 1000);
-        assert_eq!(all[7].data, imu(7));
-        assert_eq!(all[7].log_time, 1_007);
-        assert_eq!(all[7].publish_time, 907);
-        assert_eq!(r.metadata().unwrap()["session"]["id"], "s1");
-    }
-
-    #[test]
-    fn unknown_schema_is_refused() {
-        let dir = tempfile::tempdir().unwrap();
-        let mut w =
-            RecordingWriter::create(&dir.path().join("b.mcap"), &WriterOptions::default()).unwrap();
-        let err = w.write("x", "acme.Secret", 0, 1, 1, b"").unwrap_err();
-        assert!(matches!(err, RecordingError::UnknownSchema(_)));
-        w.abandon();
-        assert!(!part_path(&dir.path().join("b.mcap")).exists());
-    }
-
-    #[test]
-    fn killed_writer_is_recovered_up_to_last_flush() {
-        let dir = tempfile::tempdir().unwrap();
-        let path = dir.path().join("c.mcap");
-        let mut w = RecordingWriter::create(&path, &WriterOptions::default()).unwrap();
-        w.write_metadata("session", [("id".to_owned(), "s2".to_owned())].into())
-            .unwrap();
-        for i in 0..500u64 {
-            w.write(
-                "gait/lb01/imu/raw",
-                "gait.v1.ImuRaw",
-                i as u32,
-                10 + i,
-                10 + i,
-                &imu(i),
-            )
-            .unwrap();
-        }
-        w.flush().unwrap();
-        for i in 500..600u64 {
-            w.write(
-                "gait/lb01/imu/raw",
-                "gait.v1.ImuRaw",
-                i as u32,
-                10 + i,
-                10 + i,
-                &imu(i),
-            )
-            .unwrap();
-        }
-        // Simulate kill -9: the process dies, nothing more reaches the file.
-        std::mem::forget(w);
-        let part = part_path(&path);
-        assert!(Recording::open(&part).unwrap().summary().is_err());
-        let out = dir.path().join("c.recovered.mcap");
-        let rec = recover(&part, &out, false).unwrap();
-        assert_eq!(rec.messages, 500);
-        assert_eq!(rec.metadata_records, 1);
-        let r = Recording::open(&out).unwrap();
-        let seqs: Vec<u32> = r.messages().unwrap().map(|m| m.unwrap().sequence).collect();
-        assert_eq!(seqs, (0..500).collect::<Vec<_>>());
-        assert_eq!(r.metadata().unwrap()["session"]["id"], "s2");
-    }
-
-    /// `gait recover NAME.mcap.part -o NAME.mcap` (and the default output, the same name) leaves
-    /// the input as it was; an output that is the input is refused, also with `--overwrite`.
-    #[test]
-    fn recovery_never_writes_its_input() {
-        let dir = tempfile::tempdir().unwrap();
-        let path = dir.path().join("e.mcap");
-        let mut w = RecordingWriter::create(&path, &WriterOptions::default()).unwrap();
-        for i in 0..300u64 {
-            w.write(
-                "gait/lb01/imu/raw",
-                "gait.v1.ImuRaw",
-                i as u32,
-                10 + i,
-                10 + i,
-                &imu(i),
-            )
-            .unwrap();
-        }
-        w.flush().unwrap();
-        std::mem::forget(w);
-        let part = part_path(&path);
-        let before = std::fs::read(&part).unwrap();
-        let rec = recover(&part, &path, false).unwrap();
-        assert_eq!(rec.messages, 300);
-        assert_eq!(std::fs::read(&part).unwrap(), before);
-        let n = Recording::open(&path).unwrap().messages().unwrap().count();
-        assert_eq!(n, 300);
-        for overwrite in [false, true] {
-            let err = recover(&part, &part, overwrite).unwrap_err();
-            assert!(matches!(err, RecordingError::OutputIsInput(_)), "{err}");
-        }
-        assert_eq!(std::fs::read(&part).unwrap(), before);
-        let names: Vec<_> = std::fs::read_dir(dir.path())
-            .unwrap()
-            .map(|e| e.unwrap().file_name().into_string().unwrap())
-            .collect();
-        assert_eq!(names.len(), 2, "no temporary file left: {names:?}");
-    }
-
-    #[test]
-    fn truncated_file_is_a_clear_error() {
-        let dir = tempfile::tempdir().unwrap();
-        let path = dir.path().join("d.mcap");
-        let mut w = RecordingWriter::create(&path, &WriterOptions::default()).unwrap();
-        for i in 0..100u64 {
-            w.write(
-                "gait/lb01/imu/raw",
-                "gait.v1.ImuRaw",
-                i as u32,
-                10 + i,
-                10 + i,
-                &imu(i),
-            )
-            .unwrap();
-        }
-        w.finish().unwrap();
-        let bytes = std::fs::read(&path).unwrap();
-        let cut = dir.path().join("cut.mcap");
-        std::fs::write(&cut, &bytes[..bytes.len() / 2]).unwrap();
-        let err = Recording::open(&cut).unwrap().summary().unwrap_err();
-        assert!(err.to_string().contains("gait recover"), "{err}");
-        std::fs::write(&cut, b"not an mcap").unwrap();
-        assert!(recover(&cut, &dir.path().join("x.mcap"), false).is_err());
-        assert!(!dir.path().join("x.mcap").exists());
-        assert!(!part_path(&dir.path().join("x.mcap")).exists());
+    fn file_name_has_no_subject() {
+        let p = output_path(Path::new("/tmp/recs"), "lb01");
+        let name = p.file_name().unwrap().to_string_lossy().into_owned();
+        assert!(name.ends_with("_lb01.mcap"), "{name}");
+        assert_eq!(
+            output_path(Path::new("x/y.mcap"), "lb01"),
+            PathBuf::from("x/y.mcap")
+        );
     }
 }

@@ -9,7 +9,7 @@ use clap::Parser;
 )]
 struct Cli {
     #[command(flatten)]
-    args: gait_recorder::node::RecordArgs,
+    args: gait_recorder::RecordArgs,
 }
 
 #[tokio::main]
@@ -18,8 +18,8 @@ async fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
     gait_runtime::exit_code(
         async {
-            let outcome = gait_recorder::node::run(cli.args).await?;
-            gait_recorder::node::print_outcome(&outcome);
+            let outcome = gait_recorder::run(cli.args).await?;
+            gait_recorder::print_outcome(&outcome);
             Ok(())
         }
         .await,

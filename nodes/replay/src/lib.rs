@@ -10,7 +10,7 @@ use std::path::PathBuf;
 use std::time::Duration;
 
 use anyhow::{Context, bail};
-use gait_recorder::{RecordedMessage, Recording};
+use gait_io::{RecordedMessage, Recording};
 use gait_runtime::{BusArgs, Node, Pacer, RawPublisher};
 use gait_schemas::v1::StatusLevel;
 use zenoh::key_expr::KeyExpr;
@@ -53,6 +53,9 @@ pub struct ReplayArgs {
     /// Node name (status topic gait/<device>/status/<name>)
     #[arg(long, env = "GAIT_NODE_NAME", default_value = "replay")]
     pub name: String,
+    /// Check the options, print what the node reads and writes (JSON) and exit
+    #[arg(long, hide = true)]
+    pub wiring: bool,
     #[command(flatten)]
     pub bus: BusArgs,
 }
@@ -180,6 +183,26 @@ pub async fn run(args: ReplayArgs) -> anyhow::Result<ReplayOutcome> {
     let mut topics: Vec<String> = summary.channels.values().map(|c| c.topic.clone()).collect();
     topics.sort();
     let selection = Selection::new(&args, &topics)?;
+    if args.wiring {
+        let outputs: Vec<(String, String)> = summary
+            .channels
+            .values()
+            .filter(|c| selection.wants(&c.topic))
+            .map(|c| {
+                let schema = c
+                    .schema
+                    .as_ref()
+                    .map(|s| s.name.clone())
+                    .unwrap_or_default();
+                (selection.key_for(&c.topic), schema)
+            })
+            .collect();
+        gait_runtime::print_wiring("replay", &[], &outputs);
+        return Ok(ReplayOutcome {
+            messages: 0,
+            passes: 0,
+        });
+    }
     let all: Vec<RecordedMessage> = recording
         .messages()?
         .collect::<Result<_, _>>()

@@ -5,7 +5,7 @@ use std::marker::PhantomData;
 use std::sync::Arc;
 use std::sync::atomic::Ordering;
 
-use gait_schemas::Stamped;
+use gait_schemas::BusMessage;
 use zenoh::bytes::Encoding;
 use zenoh::handlers::{FifoChannel, FifoChannelHandler};
 use zenoh::pubsub::Subscriber;
@@ -40,7 +40,7 @@ pub struct Publisher<T> {
     _message: PhantomData<fn(T)>,
 }
 
-impl<T: Stamped> Publisher<T> {
+impl<T: BusMessage> Publisher<T> {
     pub(crate) async fn declare(
         session: &zenoh::Session,
         key: &str,
@@ -70,11 +70,7 @@ impl<T: Stamped> Publisher<T> {
 
     /// Stamps `header.seq` (and the device id, when empty) and sends the message.
     pub async fn put(&mut self, message: &mut T) -> Result<(), BusError> {
-        let header = message.header_mut();
-        header.seq = self.next_seq;
-        if header.device_id.is_empty() {
-            header.device_id.clone_from(&self.device);
-        }
+        message.number(self.next_seq, &self.device);
         self.next_seq += 1;
         self.inner
             .put(message.encode_to_vec())
@@ -165,7 +161,7 @@ pub struct Inbox<T> {
     _message: PhantomData<fn() -> T>,
 }
 
-impl<T: Stamped> Inbox<T> {
+impl<T: BusMessage> Inbox<T> {
     pub(crate) async fn declare(
         session: &zenoh::Session,
         key: &str,
@@ -205,7 +201,7 @@ impl<T: Stamped> Inbox<T> {
                 }
             };
             let key = sample.key_expr().as_str().to_owned();
-            let seq = message.header().map_or(0, |h| h.seq);
+            let seq = message.seq().unwrap_or(0);
             let missing_before = self.sequences.observe(&key, seq);
             self.counters
                 .sequence_gaps

@@ -1,27 +1,8 @@
 //! Key expressions: `gait/<device>/<stream>`, no leading slash; status on `gait/<device>/status/<node>`.
+//! The streams and their message types are `gait_schemas::topics`.
 use crate::BusError;
 
-pub const ROOT: &str = "gait";
-
-/// Key of a stream of a device, e.g. `stream("lb01", "imu/raw")` = `gait/lb01/imu/raw`.
-pub fn stream(device: &str, stream: &str) -> String {
-    format!("{ROOT}/{device}/{stream}")
-}
-
-pub fn status(device: &str, node: &str) -> String {
-    stream(device, &format!("status/{node}"))
-}
-
-pub const IMU_RAW: &str = "imu/raw";
-pub const IMU_CALIBRATED: &str = "imu/calibrated";
-pub const DEVICE_INFO: &str = "device";
-pub const ORIENTATION: &str = "orientation";
-pub const TF: &str = "tf";
-pub const EVENTS: &str = "events";
-pub const TURNS: &str = "turns";
-pub const STEPS: &str = "steps";
-pub const STRIDES: &str = "strides";
-pub const BOUTS: &str = "bouts";
+pub use gait_schemas::topics::{ROOT, key as stream, status_key as status};
 
 /// Device ids go into key expressions and file names, so they are short, lowercase and opaque:
 /// `[a-z0-9_-]{1,32}`. This also keeps a patient's name from becoming a key.
@@ -52,7 +33,7 @@ mod tests {
 
     #[test]
     fn keys() {
-        assert_eq!(stream("lb01", IMU_RAW), "gait/lb01/imu/raw");
+        assert_eq!(stream("lb01", "imu/raw"), "gait/lb01/imu/raw");
         assert_eq!(status("lb01", "recorder"), "gait/lb01/status/recorder");
         assert!(check_device_id("lb01").is_ok());
         assert!(check_device_id("Maria Lopez").is_err());

@@ -4,27 +4,29 @@
 //!   no multicast, overridable with `--connect`, `--listen` or a Zenoh config file);
 //! - [`Node`]: one Zenoh session per process, typed [`Publisher`]s and [`Inbox`]es (subscribers)
 //!   that stamp and check per-topic sequence numbers;
+//! - [`runner`]: the loop of every processing node ([`NodeOperator`]: its inputs, outputs, push
+//!   and finish);
 //! - [`status`]: the 1 Hz `NodeStatus` heartbeat;
-//! - [`shutdown_signal`]: SIGINT / SIGTERM;
-//! - [`files`]: output files renamed into place only when complete.
+//! - [`shutdown_signal`]: SIGINT / SIGTERM.
 //!
 //! Key expressions are `gait/<device>/<stream>` ([`keys`]).
 
 pub mod bus;
 pub mod config;
-pub mod files;
 pub mod keys;
 pub mod pacing;
+pub mod runner;
 pub mod status;
 
 pub use bus::{Inbox, Publisher, RawPublisher, Received, SequenceTracker, schema_of};
 pub use config::{BusArgs, DEFAULT_ROUTER_ENDPOINT, Role, bus_config};
 pub use pacing::Pacer;
+pub use runner::{NodeArgs, NodeCommand, NodeOperator, Outbox, Wiring, node_main, print_wiring};
 pub use status::{Counters, StatusTask};
 
 use std::sync::Arc;
 
-use gait_schemas::Stamped;
+use gait_schemas::BusMessage;
 
 /// Errors of the runtime. Zenoh's own error is a boxed trait object; it is kept as text.
 #[derive(Debug, thiserror::Error)]
@@ -74,9 +76,12 @@ impl Node {
         })
     }
 
-    /// Typed publisher on `gait/<device>/<stream>`.
-    pub async fn publisher<T: Stamped>(&self, stream: &str) -> Result<Publisher<T>, BusError> {
-        let key = keys::stream(&self.device, stream);
+    /// Typed publisher on `topic` of this node's device.
+    pub async fn publisher<T: BusMessage>(
+        &self,
+        topic: gait_schemas::topics::Topic<T>,
+    ) -> Result<Publisher<T>, BusError> {
+        let key = topic.key(&self.device);
         Publisher::declare(&self.session, &key, &self.device, self.counters.clone()).await
     }
 
@@ -86,7 +91,7 @@ impl Node {
     }
 
     /// Typed subscriber on `key` (any key expression, e.g. `gait/*/imu/raw`).
-    pub async fn inbox<T: Stamped>(&self, key: &str) -> Result<Inbox<T>, BusError> {
+    pub async fn inbox<T: BusMessage>(&self, key: &str) -> Result<Inbox<T>, BusError> {
         Inbox::declare(&self.session, key, self.counters.clone()).await
     }
 

@@ -349,7 +349,7 @@ pub fn run(args: &SimArgs) -> anyhow::Result<Truth> {
     truth.not_sent.retain(|k| !truth.damaged.contains(k));
     truth.source = signal.describe();
     if let Some(path) = &args.truth {
-        gait_runtime::files::write_atomically(path, &serde_json::to_vec_pretty(&truth)?)?;
+        gait_io::files::write_atomically(path, &serde_json::to_vec_pretty(&truth)?)?;
     }
     eprintln!(
         "simulated {} samples ({} not sent, {} damaged), {} disconnects, {} stalls",

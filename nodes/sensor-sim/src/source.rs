@@ -160,7 +160,7 @@ impl CsvSource {
             name: String::new(),
             cursor: 0,
         };
-        for s in gait_import::CsvReader::new(std::io::BufReader::new(file))? {
+        for s in gait_io::CsvReader::new(std::io::BufReader::new(file))? {
             let s = s.with_context(|| path.display().to_string())?;
             src.t.push(s.t_s);
             src.acc.push(s.acc_mps2);
@@ -212,15 +212,15 @@ impl Source for CsvSource {
 /// with known misalignment, scale and bias errors, for checking `gait calibrate` end to end.
 /// The true errors are in `describe()`; after the last hold the unit stays still.
 pub struct Calibration {
-    session: gait_calibrator::session::Session,
-    errors: gait_calibrator::session::SensorErrors,
+    session: gait_calibration::session::Session,
+    errors: gait_calibration::session::SensorErrors,
 }
 
 impl Calibration {
     pub fn new(fs: f64, seed: u64) -> Self {
-        use gait_calibrator::fong::Triad;
+        use gait_calibration::fong::Triad;
         // About 2° misalignment, 3–4 % scale, 0.05 g and 2 °/s bias: a typical uncalibrated MEMS unit.
-        let errors = gait_calibrator::session::SensorErrors {
+        let errors = gait_calibration::session::SensorErrors {
             acc: Triad {
                 matrix: [[1.03, -0.035, 0.02], [0.0, 0.97, -0.03], [0.0, 0.0, 1.04]],
                 bias: [0.45, -0.3, 0.5],
@@ -236,7 +236,7 @@ impl Calibration {
             acc_noise_mps2: 0.02,
             gyr_noise_radps: 0.004,
         };
-        let session = gait_calibrator::session::generate(&errors, 24, 2.5, 1.5, fs, seed);
+        let session = gait_calibration::session::generate(&errors, 24, 2.5, 1.5, fs, seed);
         Calibration { session, errors }
     }
 }

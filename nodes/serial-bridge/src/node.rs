@@ -8,7 +8,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, SystemTime, UNIX_EPOCH};
 
 use anyhow::Context;
-use gait_runtime::{BusArgs, Node, keys};
+use gait_runtime::{BusArgs, Node};
 use gait_schemas::v1::{DeviceInfo, ImuRaw, StatusLevel};
 use gait_sensor_protocol::{CMD_INFO, CMD_START, CMD_STOP};
 use tokio::sync::mpsc;
@@ -45,6 +45,9 @@ pub struct BridgeArgs {
     pub device: String,
     #[arg(long, env = "GAIT_NODE_NAME", default_value = "serial-bridge")]
     pub name: String,
+    /// Check the options, print what the node reads and writes (JSON) and exit
+    #[arg(long, hide = true)]
+    pub wiring: bool,
     #[command(flatten)]
     pub bus: BusArgs,
 }
@@ -132,9 +135,26 @@ fn spawn_reader(
 
 /// Runs the bridge until SIGINT/SIGTERM.
 pub async fn run(args: BridgeArgs) -> anyhow::Result<()> {
+    if args.wiring {
+        use gait_schemas::topics::{DEVICE, IMU_RAW};
+        gait_runtime::keys::check_device_id(&args.device)?;
+        gait_runtime::print_wiring(
+            "serial-bridge",
+            &[],
+            &[
+                (IMU_RAW.key(&args.device), IMU_RAW.schema()),
+                (DEVICE.key(&args.device), DEVICE.schema()),
+            ],
+        );
+        return Ok(());
+    }
     let node = Node::open(&args.name, &args.device, &args.bus).await?;
-    let mut imu = node.publisher::<ImuRaw>(keys::IMU_RAW).await?;
-    let mut info_pub = node.publisher::<DeviceInfo>(keys::DEVICE_INFO).await?;
+    let mut imu = node
+        .publisher::<ImuRaw>(gait_schemas::topics::IMU_RAW)
+        .await?;
+    let mut info_pub = node
+        .publisher::<DeviceInfo>(gait_schemas::topics::DEVICE)
+        .await?;
     let _status = node.start_status().await?;
     let counters = node.counters.clone();
     let ranges = Ranges {

@@ -133,7 +133,7 @@ pub fn on_topic<'a>(messages: &'a [DecodedMessage], topic: &str) -> Vec<&'a Deco
 /// per-topic counts, or `None` when skipped.
 pub fn python_counts(path: &Path) -> Option<BTreeMap<String, u64>> {
     let Some(python) = std::env::var_os("GAIT_E2E_PYTHON") else {
-        eprintln!("SKIPPED the Python MCAP reader check: set GAIT_E2E_PYTHON (CI does)");
+        skipped("the Python MCAP reader check: set GAIT_E2E_PYTHON (CI does)");
         return None;
     };
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("check_mcap.py");
@@ -190,7 +190,7 @@ pub fn bridged_samples(
     recording: &Path,
 ) -> (Vec<gait_schemas::v1::ImuRaw>, gait_schemas::v1::NodeStatus) {
     use prost::Message;
-    let rec = gait_recorder::Recording::open(recording).expect("opening the recording");
+    let rec = gait_io::Recording::open(recording).expect("opening the recording");
     let mut imu = Vec::new();
     let mut status = gait_schemas::v1::NodeStatus::default();
     for m in rec.messages().expect("reading the recording") {
@@ -259,13 +259,24 @@ pub fn stop_launch(launcher: std::process::Child) -> Output {
 pub fn shared_data(path: &str) -> Option<PathBuf> {
     let full = repo().join("../shared/data").join(path);
     if !full.exists() {
-        eprintln!(
-            "SKIPPED: {} is absent (reference data of the project)",
+        skipped(&format!(
+            "{} is absent (reference data of the project)",
             full.display()
-        );
+        ));
         return None;
     }
     Some(full)
+}
+
+/// A test part that cannot run here (its data, Python or tools are missing): on a user's machine
+/// it says SKIPPED; in CI (`GAIT_REQUIRE_ALL` set, as `.ci/run` does) it fails, so a missing
+/// install cannot pass for a green run.
+pub fn skipped(what: &str) {
+    assert!(
+        std::env::var_os("GAIT_REQUIRE_ALL").is_none(),
+        "GAIT_REQUIRE_ALL is set but this test cannot run: {what}"
+    );
+    eprintln!("SKIPPED {what}");
 }
 
 /// Runs an evaluation command (`gait analyze-eval`, `gait orientation-eval`) over a folder of the

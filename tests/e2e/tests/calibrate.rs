@@ -1,6 +1,6 @@
 //! `gait calibrate` end to end on synthetic move-and-hold sessions with known sensor errors.
-use gait_calibrator::fong::Triad;
-use gait_calibrator::session::{self, SensorErrors};
+use gait_calibration::fong::Triad;
+use gait_calibration::session::{self, SensorErrors};
 use gait_e2e::*;
 
 fn truth() -> SensorErrors {
@@ -110,7 +110,7 @@ fn the_calibrator_node_turns_raw_counts_into_calibrated_body_axes() {
     let cal = dir.path().join("unit.json");
     std::fs::write(
         &cal,
-        r#"{"accelerometer":{"matrix":[[1,0,0],[0,1,0],[0,0,1]],"bias":[0,0,0.2]},"gyroscope":{"matrix":[[1,0,0],[0,1,0],[0,0,1]],"bias":[0,0,0]}}"#,
+        r#"{"format":"gait-calibration/1","method":"by hand","model":"calibrated = matrix * (raw - bias)","gravity_mps2":9.81,"sampling_rate_hz":238.0,"poses":12,"pose_spread":1.0,"accelerometer":{"matrix":[[1,0,0],[0,1,0],[0,0,1]],"bias":[0,0,0.2],"residual_rms":0.0,"converged":true},"gyroscope":{"matrix":[[1,0,0],[0,1,0],[0,0,1]],"bias":[0,0,0],"residual_rms":0.0,"converged":true},"verdict":"ok","warnings":[]}"#,
     )
     .unwrap();
     let launch = write_launch(

@@ -7,7 +7,7 @@ const HEAD: &str = "t_s,acc_x_mps2,acc_y_mps2,acc_z_mps2,gyr_x_rads,gyr_y_rads,g
 fn no_output(path: &std::path::Path) {
     assert!(!path.exists(), "{} was left behind", path.display());
     assert!(
-        !gait_recorder::part_path(path).exists(),
+        !gait_io::part_path(path).exists(),
         "{}.part was left behind",
         path.display()
     );
@@ -147,10 +147,7 @@ fn csv_with_nan_rows_is_imported_with_a_reported_skip() {
         text(&result)
     );
     assert_eq!(read_independently(&out).len(), 2);
-    let meta = gait_recorder::Recording::open(&out)
-        .unwrap()
-        .metadata()
-        .unwrap();
+    let meta = gait_io::Recording::open(&out).unwrap().metadata().unwrap();
     assert_eq!(meta["session"]["skipped_non_finite_rows"], "1");
 }
 
@@ -205,9 +202,66 @@ fn invalid_launch_files() {
     );
 }
 
+/// `gait launch --check` checks the graph: a stream a node reads that no node writes, and a
+/// node's options that it would refuse at start-up.
+#[test]
+fn launch_check_finds_a_broken_graph() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("graph.yaml");
+    let rec = repo().join("recordings/lab-walk.mcap");
+    let check = |text: &str| {
+        std::fs::write(&file, text.replace("x.mcap", &rec.to_string_lossy())).unwrap();
+        gait(&["launch", "--check", &file.to_string_lossy()])
+    };
+    // The event detector without the orientation filter that feeds it.
+    let out = check(
+        "name: x\nnodes:\n  - id: events\n    bin: gait-event-detector\n  - id: replay\n    bin: gait-replay\n    args: [x.mcap]\n    outputs: [imu/calibrated]\n",
+    );
+    assert_clean_failure(
+        &out,
+        "reads gait/lb01/orientation, which no node of the file writes",
+    );
+    // With it, the graph is whole.
+    let out = check(
+        "name: x\nnodes:\n  - id: events\n    bin: gait-event-detector\n  - id: orientation\n    bin: gait-orientation-filter\n  - id: replay\n    bin: gait-replay\n    args: [x.mcap]\n    outputs: [imu/calibrated]\n",
+    );
+    assert!(out.status.success(), "{}", text(&out));
+    // A parameter the node refuses, and one it does not know.
+    let out = check(
+        "name: x\nnodes:\n  - id: parameters\n    bin: gait-parameter-estimator\n    params: { leg-length: 5 }\n",
+    );
+    assert_clean_failure(
+        &out,
+        "node `parameters`: refuses its options: error: --leg-length 5",
+    );
+    let out = check(
+        "name: x\nnodes:\n  - id: orientation\n    bin: gait-orientation-filter\n    params: { algorithm: kalman }\n",
+    );
+    assert_clean_failure(&out, "refuses its options");
+    // A replay of a file that is not there.
+    std::fs::write(
+        &file,
+        "name: x\nnodes:\n  - id: replay\n    bin: gait-replay\n    args: [/nonexistent/a.mcap]\n",
+    )
+    .unwrap();
+    assert_clean_failure(
+        &gait(&["launch", "--check", &file.to_string_lossy()]),
+        "node `replay`: refuses its options: error: /nonexistent/a.mcap",
+    );
+    // A declaration that contradicts the executable.
+    let out = check(
+        "name: x\nnodes:\n  - id: orientation\n    bin: gait-orientation-filter\n    outputs: [orientation]\n",
+    );
+    assert_clean_failure(&out, "declares outputs");
+}
+
 #[test]
 fn bundled_launch_files_are_valid() {
-    for name in ["launch/replay.yaml", "launch/import.yaml"] {
+    for name in [
+        "launch/replay.yaml",
+        "launch/import.yaml",
+        "launch/demo.yaml",
+    ] {
         let out = gait(&["launch", "--check", name]);
         assert!(out.status.success(), "{name}: {}", text(&out));
     }
@@ -350,7 +404,7 @@ fn recover_never_writes_its_input() {
     // A recording cut where a killed writer would leave it: no summary, no end magic.
     let cut = &bytes[..bytes.len() * 2 / 3];
     let target = dir.path().join("20260101-100000_lb01.mcap");
-    let part = gait_recorder::part_path(&target);
+    let part = gait_io::part_path(&target);
     let target_s = target.to_string_lossy().into_owned();
     let part_s = part.to_string_lossy().into_owned();
     for args in [

@@ -4,7 +4,7 @@
 //! seconds: every sample must arrive, with the simulated sensor's values, its counter, at 238 Hz.
 //!
 //! The simavr test needs Debian's gcc-avr, avr-libc and libsimavr-dev; without them it prints
-//! SKIPPED, unless GAIT_REQUIRE_FIRMWARE is set (CI sets it), then it fails.
+//! SKIPPED, unless GAIT_REQUIRE_FIRMWARE or GAIT_REQUIRE_ALL is set (CI sets them), then it fails.
 use std::collections::BTreeMap;
 use std::path::Path;
 use std::process::{Command, Stdio};
@@ -52,7 +52,7 @@ fn toolchain_present() -> bool {
         std::env::var_os("GAIT_REQUIRE_FIRMWARE").is_none(),
         "GAIT_REQUIRE_FIRMWARE is set but avr-gcc ({avr_gcc}) or libsimavr-dev ({simavr}) is missing"
     );
-    eprintln!("SKIPPED the firmware image test: install gcc-avr avr-libc libsimavr-dev (CI does)");
+    skipped("the firmware image test: install gcc-avr avr-libc libsimavr-dev (CI does)");
     false
 }
 

@@ -9,9 +9,7 @@ use gait_e2e::*;
 #[test]
 fn a_websocket_client_receives_the_bus_and_decodes_it() {
     let Some(python) = std::env::var_os("GAIT_E2E_PYTHON") else {
-        eprintln!(
-            "SKIPPED: set GAIT_E2E_PYTHON to a Python with tests/e2e/requirements.txt (CI does)"
-        );
+        skipped("set GAIT_E2E_PYTHON to a Python with tests/e2e/requirements.txt (CI does)");
         return;
     };
     let dir = tempfile::tempdir().unwrap();

@@ -101,12 +101,12 @@ fn pooled_ic_f1(eval: &Value, system: &str) -> f64 {
 #[test]
 fn mobilised_matlab_data_converts_to_the_evaluation_format() {
     let Some(python) = python_with("numpy, scipy") else {
-        eprintln!("SKIPPED: set GAIT_E2E_PYTHON to a Python with numpy and scipy (CI does)");
+        skipped("set GAIT_E2E_PYTHON to a Python with numpy and scipy (CI does)");
         return;
     };
     let Some(source) = std::env::var_os("GAIT_E2E_MOBILISED_DATA").map(PathBuf::from) else {
-        eprintln!(
-            "SKIPPED: set GAIT_E2E_MOBILISED_DATA to mobgap's example_data/data (mobgap 1.2.0 sdist; CI does)"
+        skipped(
+            "set GAIT_E2E_MOBILISED_DATA to mobgap's example_data/data (mobgap 1.2.0 sdist; CI does)",
         );
         return;
     };

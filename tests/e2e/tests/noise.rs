@@ -3,7 +3,7 @@ use gait_e2e::*;
 
 #[test]
 fn phase_dat_through_an_imu_csv_matches_stable32() {
-    let reference = repo().join("nodes/calibrator/tests/data/allan-reference");
+    let reference = repo().join("crates/calibration/tests/data/allan-reference");
     let phase: Vec<f64> = std::fs::read_to_string(reference.join("PHASE.DAT"))
         .unwrap()
         .lines()

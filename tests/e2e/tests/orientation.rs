@@ -96,7 +96,7 @@ fn the_node_gives_the_offline_estimates_and_a_pelvis_frame() {
 #[test]
 fn published_filters_agree_with_ahrs_and_vqf_run_now() {
     let Some(python) = python_with("ahrs, vqf") else {
-        eprintln!("SKIPPED: set GAIT_E2E_PYTHON to a Python with ahrs and vqf (CI does)");
+        skipped("set GAIT_E2E_PYTHON to a Python with ahrs and vqf (CI does)");
         return;
     };
     let script = repo().join("tests/e2e/orientation_reference.py");

@@ -5,7 +5,7 @@ use std::process::{Command, Stdio};
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 use gait_e2e::*;
-use gait_recorder::{RecordingWriter, WriterOptions};
+use gait_io::{RecordingWriter, WriterOptions};
 use gait_schemas::Stamped;
 use gait_schemas::v1::ImuRaw;
 use prost::Message;
@@ -72,7 +72,7 @@ fn replayed_walk_is_recorded_completely_and_decodes_with_embedded_schemas() {
     );
     assert!(recorded.iter().any(|m| m.schema == "gait.v1.NodeStatus"));
 
-    let meta = gait_recorder::Recording::open(&recording)
+    let meta = gait_io::Recording::open(&recording)
         .unwrap()
         .metadata()
         .unwrap();
@@ -229,7 +229,7 @@ fn killed_recorder_leaves_everything_up_to_its_last_flush() {
         !out.exists(),
         "a killed recorder never leaves a file that looks complete"
     );
-    let part = gait_recorder::part_path(&out);
+    let part = gait_io::part_path(&out);
     assert!(part.exists());
     let recovered = dir.path().join("recovered.mcap");
     let r = gait(&[
@@ -265,7 +265,7 @@ fn killed_recorder_leaves_everything_up_to_its_last_flush() {
             "gap in recovered data: {pair:?}"
         );
     }
-    let meta = gait_recorder::Recording::open(&recovered)
+    let meta = gait_io::Recording::open(&recovered)
         .unwrap()
         .metadata()
         .unwrap();

@@ -42,7 +42,7 @@ fn report_of_a_recording_is_self_contained_and_renders() {
     assert!(page.len() < 2_000_000, "{} bytes", page.len());
 
     let Some(chromium) = std::env::var_os("GAIT_E2E_CHROMIUM") else {
-        eprintln!("SKIPPED the Chromium check: set GAIT_E2E_CHROMIUM (CI does)");
+        skipped("the Chromium check: set GAIT_E2E_CHROMIUM (CI does)");
         return;
     };
     let png = dir.path().join("report.png");

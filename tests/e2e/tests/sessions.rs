@@ -4,7 +4,7 @@ use std::collections::BTreeMap;
 use std::path::Path;
 
 use gait_e2e::*;
-use gait_recorder::{RecordingWriter, WriterOptions};
+use gait_io::{RecordingWriter, WriterOptions};
 
 fn recording(path: &Path, session: &[(&str, &str)]) {
     let mut w = RecordingWriter::create(path, &WriterOptions::default()).unwrap();

@@ -1,0 +1,573 @@
+//! `gait analyze`: a recording or an IMU CSV → events, steps, strides, walking bouts, pelvis
+//! curves; JSON, CSV tables and a readable summary.
+use std::collections::BTreeSet;
+use std::path::{Path, PathBuf};
+
+use crate::orientation::FilterArgs;
+use anyhow::{Context, bail};
+use gait_events::{DetectorParams, EventKind, Side};
+use gait_io::{refuse_overwriting_inputs, stream_input, write_atomically, write_atomically_with};
+use gait_model::AxisMap;
+use gait_model::formats::AnalysisFile;
+use gait_parameters::EstimatorParams;
+use gait_parameters::estimator::Stat;
+use gait_parameters::session::{Session, Summary};
+
+use crate::pipeline::{Analysis, AnalysisConfig, Pipeline};
+
+#[derive(clap::Args, Debug, Clone)]
+pub struct AnalyzeArgs {
+    /// Recording (.mcap with gait.v1.ImuCalibrated) or IMU CSV (t_s, acc_*_mps2, gyr_*_rads[, mag_*_ut])
+    pub input: PathBuf,
+    /// Where each sensor axis points in the body (x forward, y left, z up); needed for the pelvis angles only
+    #[arg(long)]
+    pub axes: Option<AxisMap>,
+    /// Height of the sensor above the floor when standing (the pendulum length), m [default: 0.6 × --height, else 1.0]
+    #[arg(long, conflicts_with = "height")]
+    pub leg_length: Option<f64>,
+    /// The patient's height, m: the sensor height is taken as 0.6 × height (mobgap-lab: 0.58–0.62)
+    #[arg(long)]
+    pub height: Option<f64>,
+    /// Multiplier of the inverted pendulum's step length
+    #[arg(long, default_value_t = EstimatorParams::default().step_length_factor)]
+    pub step_factor: f64,
+    /// Write the whole analysis as JSON
+    #[arg(long)]
+    pub json: Option<PathBuf>,
+    /// Write events.csv, steps.csv, strides.csv, bouts.csv into this folder
+    #[arg(long)]
+    pub csv: Option<PathBuf>,
+    /// Orientation filter (the node's options)
+    #[command(flatten)]
+    pub filter: FilterArgs,
+}
+
+/// The pendulum length from --leg-length or --height.
+pub fn leg_length(leg_length: Option<f64>, height: Option<f64>) -> anyhow::Result<f64> {
+    if let Some(h) = height
+        && !(h.is_finite() && (0.8..=2.5).contains(&h))
+    {
+        bail!("--height {h}: give the patient's height in metres (0.8–2.5)");
+    }
+    let l = leg_length.unwrap_or_else(|| {
+        height.map_or(EstimatorParams::default().leg_length_m, |h| {
+            SENSOR_HEIGHT_RATIO * h
+        })
+    });
+    if !(l.is_finite() && (0.3..=1.5).contains(&l)) {
+        bail!("--leg-length {l}: give the sensor's height above the floor in metres (0.3–1.5)");
+    }
+    Ok(l)
+}
+
+/// Sensor height / body height of mobgap-lab's participants (0.606, 0.617, 0.580).
+pub const SENSOR_HEIGHT_RATIO: f64 = 0.6;
+
+pub fn config(args: &AnalyzeArgs) -> anyhow::Result<AnalysisConfig> {
+    let leg_length_m = leg_length(args.leg_length, args.height)?;
+    if !(args.step_factor.is_finite() && (0.5..=2.0).contains(&args.step_factor)) {
+        bail!(
+            "--step-factor {}: expected a multiplier between 0.5 and 2",
+            args.step_factor
+        );
+    }
+    let orientation = args.filter.config()?;
+    Ok(AnalysisConfig {
+        orientation,
+        detector: DetectorParams::default(),
+        parameters: EstimatorParams {
+            leg_length_m,
+            step_length_factor: args.step_factor,
+            ..EstimatorParams::default()
+        },
+    })
+}
+
+/// Runs the analysis of `input` with a progress bar on long inputs.
+pub fn analyze_file(
+    input: &Path,
+    axes: Option<&AxisMap>,
+    fs: Option<f64>,
+    config: &AnalysisConfig,
+) -> anyhow::Result<Analysis> {
+    analyze_file_with(input, axes, fs, config, false)
+}
+
+/// [`analyze_file`], optionally keeping the vertical-acceleration trace (for the report).
+pub fn analyze_file_with(
+    input: &Path,
+    axes: Option<&AxisMap>,
+    fs: Option<f64>,
+    config: &AnalysisConfig,
+    trace: bool,
+) -> anyhow::Result<Analysis> {
+    // Sample by sample from the file: memory stays bounded however long the recording is.
+    let big = std::fs::metadata(input).is_ok_and(|m| m.len() > 50_000_000);
+    let bar = if big && std::io::IsTerminal::is_terminal(&std::io::stderr()) {
+        indicatif::ProgressBar::new_spinner()
+            .with_message("samples analysed")
+            .with_style(
+                indicatif::ProgressStyle::with_template("{spinner} {human_pos} {msg} ({per_sec})")
+                    .unwrap_or_else(|_| indicatif::ProgressStyle::default_spinner()),
+            )
+    } else {
+        indicatif::ProgressBar::hidden()
+    };
+    let mut pipeline = Pipeline::new(config);
+    if trace {
+        pipeline = pipeline.keep_trace();
+    }
+    let mut i = 0u64;
+    let read = stream_input(input, axes, fs, |s| {
+        pipeline.push(s.imu);
+        i += 1;
+        if i.is_multiple_of(100_000) {
+            bar.set_position(i);
+        }
+    })?;
+    bar.finish_and_clear();
+    let mut analysis = pipeline.finish();
+    analysis.time_origin_s = read.time_origin_s;
+    Ok(analysis)
+}
+
+fn side(s: Side) -> &'static str {
+    match s {
+        Side::Left => "left",
+        Side::Right => "right",
+        Side::Unknown => "unknown",
+    }
+}
+
+fn kind(k: EventKind) -> &'static str {
+    match k {
+        EventKind::InitialContact => "initial_contact",
+        EventKind::FinalContact => "final_contact",
+    }
+}
+
+/// The analysis as its file (`gait-analysis/1`): times in seconds from the start of the input;
+/// only what belongs to a reported walking bout (events of 1–3 isolated steps are left out).
+pub fn analysis_file(a: &Analysis, input: &Path, config: &AnalysisConfig) -> AnalysisFile {
+    use gait_model::formats::analysis::*;
+    let bouts: BTreeSet<u64> = a.bouts.iter().map(|b| b.index).collect();
+    let stat = |s: &Stat| StatRecord {
+        mean: finite(s.mean),
+        n: s.count,
+        sd: finite(s.sd),
+    };
+    let optional = |v: Option<f64>| v.and_then(finite);
+    let s = summary(a);
+    let (_, sure, unsure) = side_certainty(a);
+    AnalysisFile {
+        bouts: a
+            .bouts
+            .iter()
+            .map(|b| BoutRecord {
+                cadence_steps_per_min: finite(b.cadence_steps_per_min),
+                double_support_s: stat(&b.double_support_s),
+                end_s: b.end_s,
+                index: b.index,
+                n_steps: b.n_steps,
+                n_strides: b.n_strides,
+                pelvis_cycle: b
+                    .pelvis
+                    .iter()
+                    .map(|c| CycleRecord {
+                        angle: c.angle.to_owned(),
+                        cycles: c.cycles,
+                        mean_deg: c.mean_deg.iter().map(|v| finite(*v)).collect(),
+                        sd_deg: c.sd_deg.iter().map(|v| finite(*v)).collect(),
+                        side: c.side,
+                    })
+                    .collect(),
+                stance_percent: stat(&b.stance_percent),
+                stance_s: stat(&b.stance_s),
+                start_s: b.start_s,
+                step_length_asymmetry_percent: finite(b.step_length_asymmetry_percent),
+                step_length_m: stat(&b.step_length_m),
+                step_time_asymmetry_percent: finite(b.step_time_asymmetry_percent),
+                step_time_cv_percent: finite(b.step_time_cv_percent),
+                step_time_s: stat(&b.step_time_s),
+                stride_length_m: finite(b.stride_length_m.mean),
+                stride_length_sd_m: finite(b.stride_length_m.sd),
+                stride_time_s: stat(&b.stride_time_s),
+                swing_s: stat(&b.swing_s),
+                turns: a.turns_overlapping(b.start_s, b.end_s, true).len(),
+                walking_speed_mps: finite(b.walking_speed_mps),
+            })
+            .collect(),
+        duration_s: a.duration_s,
+        events: a
+            .events
+            .iter()
+            .filter(|e| bouts.contains(&e.bout))
+            .map(|e| EventRecord {
+                bout: e.bout,
+                side: e.side,
+                side_confidence: finite(e.side_confidence),
+                t_s: e.t_s,
+                kind: match e.kind {
+                    EventKind::InitialContact => EventType::InitialContact,
+                    EventKind::FinalContact => EventType::FinalContact,
+                },
+            })
+            .collect(),
+        format: AnalysisFormat::V1,
+        input: input.file_name().map(|n| n.to_string_lossy().into_owned()),
+        input_gaps: InputGaps {
+            interpolated_samples: a.detector.interpolated_samples,
+            long_gaps: a.detector.long_gaps,
+            max_gap_s: config.detector.max_gap_s,
+            skipped_samples: a.detector.skipped_non_finite,
+        },
+        left_out_bouts: LeftOutBouts {
+            implausible_excursion: a.estimator.implausible_excursion_bouts,
+            too_few_steps: a.estimator.short_bouts,
+            unsteady_posture: a.estimator.unsteady_posture_bouts,
+        },
+        parameters: Parameters {
+            // A map orders its keys: the file lists the parameters alphabetically.
+            detector: serde_json::to_value(config.detector).unwrap_or_default(),
+            leg_length_m: config.parameters.leg_length_m,
+            orientation: config.orientation.algorithm.name().to_owned(),
+            step_length_exponent: config.parameters.step_length_exponent,
+            step_length_factor: config.parameters.step_length_factor,
+        },
+        software: Software {
+            name: "gait-lab".to_owned(),
+            version: env!("CARGO_PKG_VERSION").to_owned(),
+        },
+        steps: a
+            .steps
+            .iter()
+            .filter(|s| bouts.contains(&s.bout))
+            .map(|s| StepRecord {
+                bout: s.bout,
+                duration_s: s.duration_s,
+                end_s: s.end_s,
+                heading_change_deg: finite(s.heading_change_deg),
+                in_turn: !a.turns_overlapping(s.start_s, s.end_s, false).is_empty(),
+                length_m: finite(s.length_m),
+                pelvis_excursion_m: finite(s.excursion_m),
+                side: s.side,
+                start_s: s.start_s,
+            })
+            .collect(),
+        strides: a
+            .strides
+            .iter()
+            .filter(|s| bouts.contains(&s.bout))
+            .map(|s| StrideRecord {
+                bout: s.bout,
+                double_support_s: optional(s.double_support_s),
+                duration_s: s.duration_s,
+                end_s: s.end_s,
+                length_m: finite(s.length_m),
+                side: s.side,
+                speed_mps: finite(s.speed_mps),
+                stance_s: optional(s.stance_s),
+                start_s: s.start_s,
+                swing_s: optional(s.swing_s),
+            })
+            .collect(),
+        summary: SummaryRecord {
+            cadence_steps_per_min: finite(s.cadence),
+            n_bouts: a.bouts.len(),
+            n_steady_steps: s.steps,
+            n_steady_strides: s.strides,
+            n_steps: reported_steps(a),
+            n_turns: a.turns.len(),
+            side_confidence_high_percent: finite(sure),
+            side_confidence_low_percent: finite(unsure),
+            stance_percent: finite(s.stance_percent),
+            step_length_m: finite(s.step_length),
+            step_time_cv_percent: finite(s.step_time_cv),
+            step_time_s: finite(s.step_time),
+            stride_length_m: finite(s.stride_length),
+            stride_time_s: finite(s.stride_time),
+            swing_percent: finite(100.0 - s.stance_percent),
+            walking_speed_mps: finite(s.speed),
+            walking_time_s: s.walking_s,
+        },
+        time_origin_s: a.time_origin_s,
+        turns: a
+            .turns
+            .iter()
+            .map(|t| TurnRecord {
+                angle_deg: t.angle_deg,
+                end_s: t.end_s,
+                index: t.index,
+                peak_rate_dps: t.peak_rate_dps,
+                start_s: t.start_s,
+            })
+            .collect(),
+    }
+}
+
+/// Writes the analysis's file (pretty-printed JSON).
+pub fn write_json(
+    a: &Analysis,
+    input: &Path,
+    config: &AnalysisConfig,
+    out: &mut dyn std::io::Write,
+) -> anyhow::Result<()> {
+    serde_json::to_writer_pretty(out, &analysis_file(a, input, config))?;
+    Ok(())
+}
+
+/// The session's steps, strides, bouts and turns as [`gait_parameters::session`] reads them.
+pub fn session(a: &Analysis) -> Session<'_> {
+    Session {
+        steps: &a.steps,
+        strides: &a.strides,
+        bouts: &a.bouts,
+        turns: a.turns.len(),
+    }
+}
+
+pub fn summary(a: &Analysis) -> Summary {
+    session(a).summary()
+}
+
+pub fn reported_steps(a: &Analysis) -> usize {
+    session(a).reported_steps()
+}
+
+/// A side this sure (`side_confidence`) matched INDIP's on 97 % of mobgap-lab's contacts…
+pub const SURE_SIDE: f64 = 0.95;
+/// …and one less sure than this on 83 %: worth a look before trusting a left/right difference.
+pub const UNSURE_SIDE: f64 = 0.9;
+
+/// How sure the sides of the reported bouts' initial contacts are: their number and the
+/// percentages at least [`SURE_SIDE`] and below [`UNSURE_SIDE`] (`unknown` counts as unsure).
+pub fn side_certainty(a: &Analysis) -> (usize, f64, f64) {
+    let bouts: BTreeSet<u64> = a.bouts.iter().map(|b| b.index).collect();
+    let confidences: Vec<f64> = a
+        .events
+        .iter()
+        .filter(|e| e.kind == EventKind::InitialContact && bouts.contains(&e.bout))
+        .map(|e| e.side_confidence)
+        .collect();
+    let n = confidences.len();
+    let percent = |keep: &dyn Fn(f64) -> bool| {
+        100.0 * confidences.iter().filter(|&&c| keep(c)).count() as f64 / n as f64
+    };
+    (
+        n,
+        percent(&|c| c >= SURE_SIDE),
+        percent(&|c| c < UNSURE_SIDE),
+    )
+}
+
+/// The thesis's table 4.3 in words.
+pub fn table(a: &Analysis) -> String {
+    session(a).table()
+}
+
+fn write_csv(path: &Path, header: &[&str], rows: Vec<Vec<String>>) -> anyhow::Result<()> {
+    let mut w = csv::Writer::from_writer(Vec::new());
+    w.write_record(header)?;
+    for r in rows {
+        w.write_record(&r)?;
+    }
+    let bytes = w.into_inner().map_err(|e| anyhow::anyhow!("{e}"))?;
+    write_atomically(path, &bytes)
+}
+
+pub fn write_tables(a: &Analysis, dir: &Path) -> anyhow::Result<()> {
+    std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    let bouts: BTreeSet<u64> = a.bouts.iter().map(|b| b.index).collect();
+    let o = |v: Option<f64>| v.map_or(String::new(), |x| format!("{x:.4}"));
+    let f = |v: f64| {
+        if v.is_finite() {
+            format!("{v:.4}")
+        } else {
+            String::new()
+        }
+    };
+    write_csv(
+        &dir.join(TABLES[0]),
+        &["t_s", "type", "side", "side_confidence", "bout"],
+        a.events
+            .iter()
+            .filter(|e| bouts.contains(&e.bout))
+            .map(|e| {
+                vec![
+                    f(e.t_s),
+                    kind(e.kind).into(),
+                    side(e.side).into(),
+                    f(e.side_confidence),
+                    e.bout.to_string(),
+                ]
+            })
+            .collect(),
+    )?;
+    write_csv(
+        &dir.join(TABLES[1]),
+        &[
+            "start_s",
+            "end_s",
+            "side",
+            "duration_s",
+            "length_m",
+            "pelvis_excursion_m",
+            "bout",
+        ],
+        a.steps
+            .iter()
+            .filter(|s| bouts.contains(&s.bout))
+            .map(|s| {
+                vec![
+                    f(s.start_s),
+                    f(s.end_s),
+                    side(s.side).into(),
+                    f(s.duration_s),
+                    f(s.length_m),
+                    f(s.excursion_m),
+                    s.bout.to_string(),
+                ]
+            })
+            .collect(),
+    )?;
+    write_csv(
+        &dir.join(TABLES[2]),
+        &[
+            "start_s",
+            "end_s",
+            "side",
+            "length_m",
+            "duration_s",
+            "speed_mps",
+            "stance_s",
+            "swing_s",
+            "double_support_s",
+            "bout",
+        ],
+        a.strides
+            .iter()
+            .filter(|s| bouts.contains(&s.bout))
+            .map(|s| {
+                vec![
+                    f(s.start_s),
+                    f(s.end_s),
+                    side(s.side).into(),
+                    f(s.length_m),
+                    f(s.duration_s),
+                    f(s.speed_mps),
+                    o(s.stance_s),
+                    o(s.swing_s),
+                    o(s.double_support_s),
+                    s.bout.to_string(),
+                ]
+            })
+            .collect(),
+    )?;
+    write_csv(
+        &dir.join(TABLES[3]),
+        &[
+            "index",
+            "start_s",
+            "end_s",
+            "n_steps",
+            "cadence_steps_per_min",
+            "walking_speed_mps",
+            "stride_length_m",
+            "step_time_cv_percent",
+        ],
+        a.bouts
+            .iter()
+            .map(|b| {
+                vec![
+                    b.index.to_string(),
+                    f(b.start_s),
+                    f(b.end_s),
+                    b.n_steps.to_string(),
+                    f(b.cadence_steps_per_min),
+                    f(b.walking_speed_mps),
+                    f(b.stride_length_m.mean),
+                    f(b.step_time_cv_percent),
+                ]
+            })
+            .collect(),
+    )?;
+    Ok(())
+}
+
+/// The tables `--csv DIR` writes.
+const TABLES: [&str; 4] = ["events.csv", "steps.csv", "strides.csv", "bouts.csv"];
+
+pub fn run(args: &AnalyzeArgs) -> anyhow::Result<String> {
+    let config = config(args)?;
+    let outputs = args.json.iter().cloned().chain(
+        args.csv
+            .iter()
+            .flat_map(|dir| TABLES.iter().map(move |name| dir.join(name))),
+    );
+    for output in outputs {
+        refuse_overwriting_inputs(&output, &[&args.input])?;
+    }
+    let analysis = analyze_file(&args.input, args.axes.as_ref(), args.filter.fs, &config)?;
+    if let Some(path) = &args.json {
+        write_atomically_with(path, |out| write_json(&analysis, &args.input, &config, out))?;
+    }
+    if let Some(dir) = &args.csv {
+        write_tables(&analysis, dir)?;
+    }
+    let mut out = table(&analysis);
+    let c = analysis.detector;
+    if c.interpolated_samples > 0 || c.long_gaps > 0 {
+        out.push_str(&format!(
+            "gaps in the time stamps: {} missing samples filled by interpolation (gaps up to {} s), {} longer gap(s) cut the analysis\n",
+            c.interpolated_samples, config.detector.max_gap_s, c.long_gaps
+        ));
+    }
+    let e = analysis.estimator;
+    if e.unsteady_posture_bouts > 0 || e.implausible_excursion_bouts > 0 {
+        out.push_str(&format!(
+            "not walking, left out: {} bout(s) in which the sensor kept tilting (handled, not worn), {} in which the pelvis rose more than a walking step can\n",
+            e.unsteady_posture_bouts, e.implausible_excursion_bouts
+        ));
+    }
+    let (contacts, sure, unsure) = side_certainty(&analysis);
+    if contacts > 0 {
+        out.push_str(&format!(
+            "sides: {sure:.0} % of the {contacts} initial contacts sure (side confidence ≥ {SURE_SIDE}), {unsure:.0} % unsure (< {UNSURE_SIDE}: check them before reading a left/right difference)\n"
+        ));
+    }
+    // The pelvis angles are body angles only when the axes are known.
+    if args.axes.is_some() {
+        out.push_str(&pelvis_ranges(&analysis));
+    }
+    Ok(out)
+}
+
+/// Range of motion of the mean pelvis curves of each foot's gait cycle, from the bout with the
+/// most cycles of that foot.
+pub fn pelvis_ranges(a: &Analysis) -> String {
+    use gait_events::Side;
+    let mut s = String::new();
+    for angle in ["obliquity", "tilt", "rotation"] {
+        let range = |side: Side| {
+            a.bouts
+                .iter()
+                .flat_map(|b| b.pelvis.iter())
+                .filter(|c| c.angle == angle && c.side == side && c.cycles > 0)
+                .max_by_key(|c| c.cycles)
+                .and_then(|c| {
+                    let finite = c.mean_deg.iter().copied().filter(|v| v.is_finite());
+                    let lo = finite.clone().fold(f64::INFINITY, f64::min);
+                    let hi = finite.fold(f64::NEG_INFINITY, f64::max);
+                    (hi >= lo).then(|| format!("{:.1} ({} cycles)", hi - lo, c.cycles))
+                })
+                .unwrap_or_else(|| "—".to_owned())
+        };
+        s.push_str(&format!(
+            "{:<28} {:>18} {:>18}\n",
+            format!("pelvic {angle} range (°)"),
+            range(Side::Left),
+            range(Side::Right)
+        ));
+    }
+    s
+}

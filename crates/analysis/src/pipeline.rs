@@ -1,0 +1,203 @@
+//! The whole chain in process: orientation → events → parameters, sample by sample through the
+//! same cores the nodes run (so a live session and `gait analyze` of its recording agree).
+use gait_events::{
+    Detection, DetectorCounters, DetectorParams, EventDetector, GaitEvent, MotionSample, Turn,
+};
+use gait_orientation::estimator::{Estimate, EstimatorConfig, ImuSample, OrientationEstimator};
+use gait_orientation::quat;
+use gait_parameters::estimator::{EstimatorCounters, Output};
+use gait_parameters::{Bout, EstimatorParams, ParameterEstimator, PelvisSample, Step, Stride};
+
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct AnalysisConfig {
+    pub orientation: EstimatorConfig,
+    pub detector: DetectorParams,
+    pub parameters: EstimatorParams,
+}
+
+#[derive(Debug, Clone, Default, serde::Serialize)]
+pub struct Analysis {
+    pub samples: usize,
+    /// The input's own time of t = 0 (its first sample): every time here counts from it.
+    pub time_origin_s: f64,
+    pub duration_s: f64,
+    pub events: Vec<GaitEvent>,
+    pub turns: Vec<Turn>,
+    pub steps: Vec<Step>,
+    pub strides: Vec<Stride>,
+    pub bouts: Vec<Bout>,
+    /// (t_s, vertical acceleration) of every sample, when asked for (the report's plot).
+    #[serde(skip)]
+    pub trace: Vec<[f64; 2]>,
+    /// What the event detector skipped, filled in and cut (gaps in the input's time stamps).
+    pub detector: DetectorCounters,
+    /// Bouts of contacts the parameter estimator left out, by reason.
+    pub estimator: EstimatorCounters,
+}
+
+impl Analysis {
+    /// The turns overlapping `from`–`to` (`touching`: sharing an end counts). Turns come in time
+    /// order and do not overlap each other, so two binary searches find them: a week of steps
+    /// against a week of turns stays fast.
+    pub fn turns_overlapping(&self, from: f64, to: f64, touching: bool) -> &[Turn] {
+        let lo = self.turns.partition_point(|t| {
+            if touching {
+                t.end_s < from
+            } else {
+                t.end_s <= from
+            }
+        });
+        let hi = self.turns.partition_point(|t| {
+            if touching {
+                t.start_s <= to
+            } else {
+                t.start_s < to
+            }
+        });
+        &self.turns[lo..hi.max(lo)]
+    }
+
+    /// Every time moved onto the input's own clock (t + `time_origin_s`): to compare with a
+    /// reference stamped on the input's axis.
+    pub fn on_input_clock(mut self) -> Self {
+        let o = self.time_origin_s;
+        if o == 0.0 {
+            return self;
+        }
+        for e in &mut self.events {
+            e.t_s += o;
+            e.decided_at_s += o;
+        }
+        for t in &mut self.turns {
+            (t.start_s, t.end_s) = (t.start_s + o, t.end_s + o);
+        }
+        for s in &mut self.steps {
+            (s.start_s, s.end_s) = (s.start_s + o, s.end_s + o);
+        }
+        for s in &mut self.strides {
+            (s.start_s, s.end_s) = (s.start_s + o, s.end_s + o);
+        }
+        for b in &mut self.bouts {
+            (b.start_s, b.end_s) = (b.start_s + o, b.end_s + o);
+        }
+        for p in &mut self.trace {
+            p[0] += o;
+        }
+        self.time_origin_s = 0.0;
+        self
+    }
+}
+
+/// The pelvis's motion as the event detector and the estimator read it.
+pub fn motion(e: &Estimate) -> (MotionSample, PelvisSample) {
+    let yaw_rate = gait_events::yaw_rate(quat::to_array(&e.q), [e.gyr.x, e.gyr.y, e.gyr.z]);
+    let (roll, pitch, yaw) = quat::euler_zyx(&e.q);
+    (
+        MotionSample {
+            t_s: e.t_s,
+            vertical_acc_mps2: e.earth_acc.z,
+            yaw_rate_radps: yaw_rate,
+        },
+        PelvisSample {
+            t_s: e.t_s,
+            vertical_acc_mps2: e.earth_acc.z,
+            yaw_rate_radps: yaw_rate,
+            angles_deg: [roll.to_degrees(), pitch.to_degrees(), yaw.to_degrees()],
+            up_in_sensor: gait_events::up_in_sensor(quat::to_array(&e.q)),
+        },
+    )
+}
+
+pub struct Pipeline {
+    orientation: OrientationEstimator,
+    detector: EventDetector,
+    estimator: ParameterEstimator,
+    pub analysis: Analysis,
+    keep_trace: bool,
+    /// Reused buffer of the orientation core's output.
+    estimates: Vec<Estimate>,
+}
+
+impl Pipeline {
+    pub fn new(config: &AnalysisConfig) -> Self {
+        Pipeline {
+            orientation: OrientationEstimator::new(config.orientation.clone()),
+            detector: EventDetector::new(config.detector),
+            estimator: ParameterEstimator::new(config.parameters),
+            analysis: Analysis::default(),
+            keep_trace: false,
+            estimates: Vec::new(),
+        }
+    }
+
+    /// Keeps the vertical acceleration of every sample in `Analysis::trace`.
+    pub fn keep_trace(mut self) -> Self {
+        self.keep_trace = true;
+        self
+    }
+
+    pub fn push(&mut self, s: ImuSample) {
+        self.analysis.samples += 1;
+        self.analysis.duration_s = s.t_s;
+        let mut estimates = std::mem::take(&mut self.estimates);
+        estimates.clear();
+        self.orientation.push_into(s, &mut estimates);
+        self.feed(&estimates);
+        self.estimates = estimates;
+    }
+
+    fn feed(&mut self, estimates: &[Estimate]) {
+        for e in estimates {
+            let (m, p) = motion(e);
+            if self.keep_trace {
+                self.analysis.trace.push([m.t_s, m.vertical_acc_mps2]);
+            }
+            self.estimator.push_sample(p);
+            let detections = self.detector.push(m);
+            self.detections(detections);
+        }
+    }
+
+    fn detections(&mut self, detections: Vec<Detection>) {
+        for d in detections {
+            match d {
+                Detection::Event(e) => {
+                    self.analysis.events.push(e);
+                    let outputs = self.estimator.push_event(e);
+                    self.outputs(outputs);
+                }
+                Detection::Turn(t) => self.analysis.turns.push(t),
+            }
+        }
+    }
+
+    fn outputs(&mut self, outputs: Vec<Output>) {
+        for o in outputs {
+            match o {
+                Output::Step(s) => self.analysis.steps.push(s),
+                Output::Stride(s) => self.analysis.strides.push(s),
+                Output::Bout(b) => self.analysis.bouts.push(b),
+            }
+        }
+    }
+
+    pub fn finish(mut self) -> Analysis {
+        let rest = self.orientation.finish();
+        self.feed(&rest);
+        let detections = self.detector.finish();
+        self.detections(detections);
+        let outputs = self.estimator.finish();
+        self.outputs(outputs);
+        self.analysis.detector = self.detector.counters;
+        self.analysis.estimator = self.estimator.counters;
+        self.analysis
+    }
+}
+
+pub fn analyze(config: &AnalysisConfig, samples: &[ImuSample]) -> Analysis {
+    let mut p = Pipeline::new(config);
+    for s in samples {
+        p.push(*s);
+    }
+    p.finish()
+}

@@ -1,0 +1,286 @@
+//! The session catalogue. The recordings stay the truth: `gait sessions DIR` brings an SQLite
+//! index (`DIR/.gait-catalogue.sqlite`) up to date with the files — new or changed files are
+//! read again (session metadata, time span, what was measured), vanished ones dropped — and then
+//! lists and filters from it. Deleting the database loses nothing.
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, bail};
+use rusqlite::{Connection, params};
+
+pub const DATABASE: &str = ".gait-catalogue.sqlite";
+
+#[derive(clap::Args, Debug, Clone)]
+pub struct SessionsArgs {
+    /// Folder of recordings (searched recursively)
+    #[arg(default_value = "recordings")]
+    pub dir: PathBuf,
+    /// Only this subject code
+    #[arg(long)]
+    pub subject: Option<String>,
+    /// Only this protocol (e.g. 10MWT)
+    #[arg(long)]
+    pub protocol: Option<String>,
+    /// Only this device
+    #[arg(long)]
+    pub device: Option<String>,
+    /// Sessions that started on or after this day (YYYY-MM-DD, UTC)
+    #[arg(long)]
+    pub since: Option<String>,
+    /// Sessions that started before the end of this day (YYYY-MM-DD, UTC)
+    #[arg(long)]
+    pub until: Option<String>,
+    /// Print JSON instead of a table
+    #[arg(long)]
+    pub json: bool,
+    /// The index file [default: DIR/.gait-catalogue.sqlite]
+    #[arg(long)]
+    pub database: Option<PathBuf>,
+}
+
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct Session {
+    pub file: String,
+    pub start_time: String,
+    pub duration_s: f64,
+    pub device: String,
+    pub subject: String,
+    pub protocol: String,
+    pub notes: String,
+    pub leg_length_m: Option<f64>,
+    pub session_id: String,
+    pub messages: u64,
+    pub steps: u64,
+    pub bouts: u64,
+}
+
+fn open(path: &Path) -> anyhow::Result<Connection> {
+    let db = Connection::open(path).with_context(|| {
+        format!(
+            "cannot open the catalogue {} (a read-only folder? give --database FILE)",
+            path.display()
+        )
+    })?;
+    db.execute_batch(
+        "CREATE TABLE IF NOT EXISTS recordings (
+            file TEXT PRIMARY KEY, size INTEGER NOT NULL, mtime_ns INTEGER NOT NULL,
+            start_time TEXT NOT NULL, duration_s REAL NOT NULL, device TEXT NOT NULL,
+            subject TEXT NOT NULL, protocol TEXT NOT NULL, notes TEXT NOT NULL, leg_length_m REAL,
+            session_id TEXT NOT NULL, messages INTEGER NOT NULL, steps INTEGER NOT NULL,
+            bouts INTEGER NOT NULL);",
+    )
+    .with_context(|| {
+        format!(
+            "{} is not a gait catalogue (delete it: it is rebuilt from the recordings)",
+            path.display()
+        )
+    })?;
+    Ok(db)
+}
+
+fn recordings(dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
+    let mut out = Vec::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for entry in
+            std::fs::read_dir(&d).with_context(|| format!("cannot read {}", d.display()))?
+        {
+            let path = entry?.path();
+            if path.is_dir() {
+                stack.push(path);
+            } else if path.extension().is_some_and(|e| e == "mcap") {
+                out.push(path);
+            }
+        }
+    }
+    out.sort();
+    Ok(out)
+}
+
+/// What the catalogue keeps of one recording.
+pub fn read_session(path: &Path, file: &str) -> anyhow::Result<Session> {
+    let rec = gait_io::Recording::open(path)?;
+    let summary = rec.summary()?;
+    let meta = rec.metadata()?;
+    let session = meta.get("session").cloned().unwrap_or_default();
+    let stats = summary.stats.clone().unwrap_or_default();
+    let count = |suffix: &str| -> u64 {
+        summary
+            .channels
+            .iter()
+            .filter(|(_, c)| c.topic.ends_with(suffix))
+            .map(|(id, _)| stats.channel_message_counts.get(id).copied().unwrap_or(0))
+            .sum()
+    };
+    let start = session.get("start_time").cloned().unwrap_or_else(|| {
+        chrono::DateTime::from_timestamp_nanos(stats.message_start_time as i64).to_rfc3339()
+    });
+    Ok(Session {
+        file: file.to_owned(),
+        start_time: start,
+        duration_s: stats
+            .message_end_time
+            .saturating_sub(stats.message_start_time) as f64
+            * 1e-9,
+        device: session.get("device_id").cloned().unwrap_or_default(),
+        subject: session.get("subject").cloned().unwrap_or_default(),
+        protocol: session.get("protocol").cloned().unwrap_or_default(),
+        notes: session.get("notes").cloned().unwrap_or_default(),
+        leg_length_m: session.get("leg_length_m").and_then(|v| v.parse().ok()),
+        session_id: session.get("session_id").cloned().unwrap_or_default(),
+        messages: stats.message_count,
+        steps: count("/steps"),
+        bouts: count("/bouts"),
+    })
+}
+
+/// Brings the index of `dir` up to date; returns (read again, dropped, unreadable files).
+pub fn refresh(dir: &Path, database: &Path) -> anyhow::Result<(usize, usize, Vec<String>)> {
+    let mut db = open(database)?;
+    let tx = db.transaction()?;
+    let files = recordings(dir)?;
+    let mut seen = std::collections::BTreeSet::new();
+    let (mut read, mut unreadable) = (0, Vec::new());
+    for path in &files {
+        let file = path
+            .strip_prefix(dir)
+            .unwrap_or(path)
+            .to_string_lossy()
+            .into_owned();
+        let meta = std::fs::metadata(path)?;
+        let size = meta.len() as i64;
+        let mtime = meta
+            .modified()
+            .ok()
+            .and_then(|t| t.duration_since(std::time::UNIX_EPOCH).ok())
+            .map_or(0, |d| d.as_nanos() as i64);
+        seen.insert(file.clone());
+        let unchanged: bool = tx
+            .query_row(
+                "SELECT size = ?2 AND mtime_ns = ?3 FROM recordings WHERE file = ?1",
+                params![file, size, mtime],
+                |r| r.get(0),
+            )
+            .unwrap_or(false);
+        if unchanged {
+            continue;
+        }
+        match read_session(path, &file) {
+            Ok(s) => {
+                tx.execute(
+                    "INSERT OR REPLACE INTO recordings VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, ?14)",
+                    params![s.file, size, mtime, s.start_time, s.duration_s, s.device, s.subject, s.protocol, s.notes,
+                        s.leg_length_m, s.session_id, s.messages as i64, s.steps as i64, s.bouts as i64],
+                )?;
+                read += 1;
+            }
+            Err(e) => {
+                tx.execute("DELETE FROM recordings WHERE file = ?1", params![file])?;
+                unreadable.push(format!("{file}: {e}"));
+            }
+        }
+    }
+    let known: Vec<String> = {
+        let mut st = tx.prepare("SELECT file FROM recordings")?;
+        st.query_map([], |r| r.get(0))?.collect::<Result<_, _>>()?
+    };
+    let mut dropped = 0;
+    for f in known.iter().filter(|f| !seen.contains(*f)) {
+        tx.execute("DELETE FROM recordings WHERE file = ?1", params![f])?;
+        dropped += 1;
+    }
+    tx.commit()?;
+    Ok((read, dropped, unreadable))
+}
+
+fn day(s: &str, flag: &str) -> anyhow::Result<String> {
+    match chrono::NaiveDate::parse_from_str(s, "%Y-%m-%d") {
+        Ok(d) => Ok(d.format("%Y-%m-%d").to_string()),
+        Err(_) => bail!("{flag} {s}: give a day as YYYY-MM-DD"),
+    }
+}
+
+/// The sessions matching the filters, oldest first.
+pub fn query(args: &SessionsArgs) -> anyhow::Result<Vec<Session>> {
+    let db = open(&database(args))?;
+    let since = args
+        .since
+        .as_deref()
+        .map(|s| day(s, "--since"))
+        .transpose()?;
+    let until = args
+        .until
+        .as_deref()
+        .map(|s| day(s, "--until"))
+        .transpose()?;
+    let mut st = db.prepare(
+        "SELECT file, start_time, duration_s, device, subject, protocol, notes, leg_length_m, session_id, messages, steps, bouts
+         FROM recordings
+         WHERE (?1 IS NULL OR subject = ?1) AND (?2 IS NULL OR protocol = ?2) AND (?3 IS NULL OR device = ?3)
+           AND (?4 IS NULL OR substr(start_time, 1, 10) >= ?4) AND (?5 IS NULL OR substr(start_time, 1, 10) <= ?5)
+         ORDER BY start_time, file",
+    )?;
+    let rows = st.query_map(
+        params![args.subject, args.protocol, args.device, since, until],
+        |r| {
+            Ok(Session {
+                file: r.get(0)?,
+                start_time: r.get(1)?,
+                duration_s: r.get(2)?,
+                device: r.get(3)?,
+                subject: r.get(4)?,
+                protocol: r.get(5)?,
+                notes: r.get(6)?,
+                leg_length_m: r.get(7)?,
+                session_id: r.get(8)?,
+                messages: r.get::<_, i64>(9)? as u64,
+                steps: r.get::<_, i64>(10)? as u64,
+                bouts: r.get::<_, i64>(11)? as u64,
+            })
+        },
+    )?;
+    Ok(rows.collect::<Result<_, _>>()?)
+}
+
+fn database(args: &SessionsArgs) -> PathBuf {
+    args.database
+        .clone()
+        .unwrap_or_else(|| args.dir.join(DATABASE))
+}
+
+pub fn run(args: &SessionsArgs) -> anyhow::Result<String> {
+    if !args.dir.is_dir() {
+        bail!("{} is not a folder of recordings", args.dir.display());
+    }
+    let (read, dropped, unreadable) = refresh(&args.dir, &database(args))?;
+    let sessions = query(args)?;
+    if args.json {
+        return Ok(serde_json::to_string_pretty(&sessions)? + "\n");
+    }
+    let mut s = format!(
+        "{:<26} {:>8} {:<8} {:<10} {:<12} {:>6} {:>5}  {}\n",
+        "start (UTC)", "minutes", "device", "subject", "protocol", "steps", "bouts", "file"
+    );
+    for x in &sessions {
+        s.push_str(&format!(
+            "{:<26} {:>8.1} {:<8} {:<10} {:<12} {:>6} {:>5}  {}\n",
+            x.start_time.chars().take(25).collect::<String>(),
+            x.duration_s / 60.0,
+            x.device,
+            x.subject,
+            x.protocol,
+            x.steps,
+            x.bouts,
+            x.file
+        ));
+    }
+    s.push_str(&format!(
+        "{} session(s); catalogue updated: {read} read, {dropped} dropped\n",
+        sessions.len()
+    ));
+    for u in unreadable {
+        s.push_str(&format!(
+            "warning: not catalogued: {u} (an unfinished recording? try `gait recover`)\n"
+        ));
+    }
+    Ok(s)
+}

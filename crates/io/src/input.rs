@@ -1,0 +1,246 @@
+//! One input stream for every offline tool: an IMU CSV or a recording's calibrated IMU messages,
+//! sample by sample in time order, in SI units and (with an axis map) body axes.
+use std::path::Path;
+
+use anyhow::{Context, bail};
+use gait_model::quat::{self, Quat, Vec3};
+use gait_model::{AxisMap, ImuSample};
+
+/// Samples of an input, with the reference orientation and `movement` flag where the file has them.
+#[derive(Debug, Default)]
+pub struct Input {
+    pub samples: Vec<ImuSample>,
+    pub reference: Vec<Option<Quat>>,
+    pub movement: Vec<bool>,
+    pub skipped_non_finite: u64,
+    pub has_mag: bool,
+}
+
+/// Reads an IMU CSV (shared format) or a recording's `gait.v1.ImuCalibrated` stream. With `axes`
+/// the sensor axes are mapped to the body (x forward, y left, z up) and the reference is dropped;
+/// with `fs` the samples are numbered at that rate (their own times ignored).
+pub fn read_input(path: &Path, axes: Option<&AxisMap>, fs: Option<f64>) -> anyhow::Result<Input> {
+    let mut input = Input::default();
+    let read = stream_input(path, axes, fs, |s| {
+        input.samples.push(s.imu);
+        input.reference.push(s.reference);
+        input.movement.push(s.movement);
+    })?;
+    input.has_mag = read.has_mag;
+    input.skipped_non_finite = read.skipped_non_finite;
+    Ok(input)
+}
+
+/// One sample of an input as [`stream_input`] reads it.
+#[derive(Debug, Clone, Copy)]
+pub struct InputSample {
+    pub imu: ImuSample,
+    /// The file's reference orientation (CSV `ref_q_*`, without `axes` only).
+    pub reference: Option<Quat>,
+    pub movement: bool,
+}
+
+/// What [`stream_input`] read.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct InputSummary {
+    pub samples: u64,
+    pub has_mag: bool,
+    pub skipped_non_finite: u64,
+    /// The input's own time of its first sample, which the stream puts at t = 0: a CSV's first
+    /// `t_s` (0 with `fs`: row 0 is t = 0), a recording's first stamp in Unix seconds.
+    pub time_origin_s: f64,
+}
+
+/// [`read_input`] sample by sample, so memory does not grow with the input's length (a week at
+/// 100 Hz is 60 million samples): a CSV row by row, a recording's IMU messages put in time order
+/// through a window of 4 096–8 192 messages (a message later than that is passed on late: the
+/// event detector and the parameter estimator skip it, counted). Times count from the input's
+/// first sample (`InputSummary::time_origin_s`), so a log stamped in Unix time reads as one
+/// stamped from its start. An error part-way ends the stream with that error.
+pub fn stream_input(
+    path: &Path,
+    axes: Option<&AxisMap>,
+    fs: Option<f64>,
+    mut each: impl FnMut(InputSample),
+) -> anyhow::Result<InputSummary> {
+    let map = |v: [f64; 3]| {
+        let v = axes.map_or(v, |a| a.apply(v));
+        Vec3::new(v[0], v[1], v[2])
+    };
+    let mut read = InputSummary::default();
+    let mut emit = |s: InputSample, read: &mut InputSummary| {
+        read.samples += 1;
+        each(s);
+    };
+    if path.extension().is_some_and(|e| e == "mcap") {
+        use gait_schemas::Stamped;
+        use gait_schemas::v1::ImuCalibrated;
+        use prost::Message;
+        let recording = crate::Recording::open(path)?;
+        // Messages are logged as they arrived: put them in time order through a window
+        // (bounded memory for a recording of any length) rather than all at once.
+        const WINDOW: usize = 4096;
+        let mut pending: Vec<ImuCalibrated> = Vec::new();
+        let mut t0: Option<u64> = None;
+        let mut emit_sorted =
+            |pending: &mut Vec<ImuCalibrated>, keep: usize, read: &mut InputSummary| {
+                pending.sort_by_key(|m| m.stamp_ns().unwrap_or(0));
+                let n = pending.len().saturating_sub(keep);
+                for m in pending.drain(..n) {
+                    let v = |v: Option<gait_schemas::foxglove::Vector3>| {
+                        let v = v.unwrap_or_default();
+                        map([v.x, v.y, v.z])
+                    };
+                    read.has_mag |= m.has_mag;
+                    let stamp = m.stamp_ns().unwrap_or(0);
+                    let t0 = *t0.get_or_insert_with(|| {
+                        read.time_origin_s = stamp as f64 * 1e-9;
+                        stamp
+                    });
+                    let imu = ImuSample {
+                        // --fs numbers the messages instead.
+                        t_s: fs.map_or(stamp.saturating_sub(t0) as f64 * 1e-9, |fs| {
+                            read.samples as f64 / fs
+                        }),
+                        acc: v(m.acc_mps2),
+                        gyr: v(m.gyr_radps),
+                        mag: m.has_mag.then(|| v(m.mag_ut)),
+                    };
+                    let sample = InputSample {
+                        imu,
+                        reference: None,
+                        movement: true,
+                    };
+                    emit(sample, read);
+                }
+            };
+        for m in recording.messages()? {
+            let m = m?;
+            if m.schema_name == "gait.v1.ImuCalibrated" {
+                pending.push(
+                    ImuCalibrated::decode(m.data.as_slice()).with_context(|| {
+                        format!("{}: undecodable ImuCalibrated", path.display())
+                    })?,
+                );
+                if pending.len() >= 2 * WINDOW {
+                    emit_sorted(&mut pending, WINDOW, &mut read);
+                }
+            }
+        }
+        emit_sorted(&mut pending, 0, &mut read);
+        if read.samples == 0 {
+            bail!(
+                "{}: no gait.v1.ImuCalibrated messages (record the calibrator's output, or import the CSV with `gait import`)",
+                path.display()
+            );
+        }
+        return Ok(read);
+    }
+    let file =
+        std::fs::File::open(path).with_context(|| format!("cannot open {}", path.display()))?;
+    let buffered = std::io::BufReader::with_capacity(1 << 20, file);
+    let mut reader = match fs {
+        Some(fs) => crate::CsvReader::numbered(buffered, fs),
+        None => crate::CsvReader::new(buffered),
+    }
+    .with_context(|| path.display().to_string())?;
+    read.has_mag = reader.has_magnetometer();
+    // Numbered rows start at 0 whether or not row 0 was readable.
+    let mut origin = fs.map(|_| 0.0);
+    for sample in reader.by_ref() {
+        let s = sample.with_context(|| path.display().to_string())?;
+        let origin = *origin.get_or_insert(s.t_s);
+        let imu = ImuSample {
+            t_s: s.t_s - origin,
+            acc: map(s.acc_mps2),
+            gyr: map(s.gyr_radps),
+            mag: s.mag_ut.map(map),
+        };
+        let sample = InputSample {
+            imu,
+            reference: s.ref_q.filter(|_| axes.is_none()).map(quat::from_array),
+            movement: s.movement.unwrap_or(true),
+        };
+        emit(sample, &mut read);
+    }
+    read.skipped_non_finite = reader.skipped_non_finite;
+    read.time_origin_s = origin.unwrap_or(0.0);
+    if read.samples == 0 {
+        bail!("{}: no samples", path.display());
+    }
+    Ok(read)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use gait_schemas::time::timestamp_from_ns;
+    use gait_schemas::v1::{Header, ImuCalibrated};
+    use prost::Message;
+
+    /// A recording whose IMU messages were logged slightly out of order (every pair swapped, as
+    /// a burst can deliver them) is read in time order, one sample per message.
+    #[test]
+    fn a_recording_is_read_in_time_order() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("r.mcap");
+        let mut w = crate::RecordingWriter::create(&path, &Default::default()).unwrap();
+        let n = 20_000u64;
+        for i in 0..n {
+            let k = i ^ 1; // 1, 0, 3, 2, …
+            let stamp = 1_700_000_000_000_000_000 + k * 10_000_000;
+            let m = ImuCalibrated {
+                header: Some(Header {
+                    stamp: Some(timestamp_from_ns(stamp)),
+                    ..Default::default()
+                }),
+                acc_mps2: Some(gait_schemas::foxglove::Vector3 {
+                    x: 0.0,
+                    y: 0.0,
+                    z: 9.81,
+                }),
+                gyr_radps: Some(Default::default()),
+                ..Default::default()
+            };
+            let topic = "gait/lb01/imu_calibrated";
+            w.write(
+                topic,
+                "gait.v1.ImuCalibrated",
+                0,
+                stamp,
+                stamp,
+                &m.encode_to_vec(),
+            )
+            .unwrap();
+        }
+        w.finish().unwrap();
+        let input = read_input(&path, None, None).unwrap();
+        assert_eq!(input.samples.len() as u64, n);
+        for (i, s) in input.samples.iter().enumerate() {
+            assert!((s.t_s - i as f64 * 0.01).abs() < 1e-9, "{i}: {}", s.t_s);
+        }
+    }
+
+    #[test]
+    fn a_csv_stamped_in_unix_time_counts_from_its_first_row() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("unix.imu.csv");
+        let mut text =
+            String::from("t_s,acc_x_mps2,acc_y_mps2,acc_z_mps2,gyr_x_rads,gyr_y_rads,gyr_z_rads\n");
+        for i in 0..200 {
+            let t = 1_765_000_000.5 + i as f64 * 0.01;
+            text.push_str(&format!("{t:.3},0,0,9.81,0,0,0\n"));
+        }
+        std::fs::write(&path, text).unwrap();
+        let mut times = Vec::new();
+        let read = stream_input(&path, None, None, |s| times.push(s.imu.t_s)).unwrap();
+        assert_eq!(read.time_origin_s, 1_765_000_000.5);
+        assert_eq!(times.len(), 200);
+        for (i, t) in times.iter().enumerate() {
+            assert!((t - i as f64 * 0.01).abs() < 1e-6, "{i}: {t}");
+        }
+        // Numbered rows are at n / fs from row 0.
+        let read = stream_input(&path, None, Some(100.0), |_| {}).unwrap();
+        assert_eq!(read.time_origin_s, 0.0);
+    }
+}

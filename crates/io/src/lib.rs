@@ -1,0 +1,16 @@
+//! Files in and out: MCAP recordings ([`recording`]: write, read, recover), IMU CSVs ([`csv`]),
+//! the one input stream every offline tool reads ([`input`]) and outputs that are written whole
+//! or not at all ([`files`]).
+
+pub mod csv;
+pub mod files;
+pub mod input;
+pub mod recording;
+
+pub use csv::{CsvError, CsvReader, CsvSample};
+pub use files::{refuse_overwriting_inputs, write_atomically, write_atomically_with};
+pub use input::{Input, InputSample, InputSummary, read_input, stream_input};
+pub use recording::{
+    Compression, RecordedMessage, Recording, RecordingError, RecordingWriter, Recovered,
+    WriterOptions, part_path, recover,
+};

@@ -1,0 +1,21 @@
+//! The lab's shared vocabulary: what flows between the stages and what the files hold.
+//!
+//! - [`imu`]: an IMU sample in SI units; [`axes`]: how a sensor sits on the body;
+//! - [`quat`]: quaternion maths (nalgebra);
+//! - [`gait`]: contacts, turns, steps, strides, walking bouts and their statistics;
+//! - [`operator`]: the trait every streaming algorithm implements;
+//! - [`formats`]: the JSON files (analysis, calibration, noise model) as typed structs.
+// Axis loops index several 3-vectors at once; iterators would hide the maths.
+#![allow(clippy::needless_range_loop)]
+
+pub mod axes;
+pub mod formats;
+pub mod gait;
+pub mod imu;
+pub mod operator;
+pub mod quat;
+
+pub use axes::{AxesError, AxisMap};
+pub use gait::{Bout, Curve, EventKind, GaitEvent, Side, Stat, Step, Stride, Turn};
+pub use imu::ImuSample;
+pub use operator::Operator;
