@@ -1,11 +1,12 @@
 //! The whole chain in process: orientation → events → parameters, sample by sample through the
-//! same cores the nodes run (so a live session and `gait analyze` of its recording agree).
+//! same operators the nodes run (so a live session and `gait analyze` of its recording agree).
 use gait_events::{
     Detection, DetectorCounters, DetectorParams, EventDetector, GaitEvent, MotionSample, Turn,
 };
 use gait_orientation::estimator::{Estimate, EstimatorConfig, ImuSample, OrientationEstimator};
 use gait_orientation::quat;
-use gait_parameters::estimator::{EstimatorCounters, Output};
+use gait_model::Operator;
+use gait_parameters::estimator::{EstimatorCounters, EstimatorInput, Output};
 use gait_parameters::{Bout, EstimatorParams, ParameterEstimator, PelvisSample, Step, Stride};
 
 #[derive(Debug, Clone, serde::Serialize)]
@@ -108,14 +109,18 @@ pub fn motion(e: &Estimate) -> (MotionSample, PelvisSample) {
     )
 }
 
+/// The three operators chained: each orientation estimate feeds the event detector and the
+/// parameter estimator, each contact the estimator, as the nodes are wired on the bus.
 pub struct Pipeline {
     orientation: OrientationEstimator,
     detector: EventDetector,
     estimator: ParameterEstimator,
     pub analysis: Analysis,
     keep_trace: bool,
-    /// Reused buffer of the orientation core's output.
+    /// Reused buffers of the operators' outputs (no allocation per sample).
     estimates: Vec<Estimate>,
+    detections: Vec<Detection>,
+    outputs: Vec<Output>,
 }
 
 impl Pipeline {
@@ -127,6 +132,8 @@ impl Pipeline {
             analysis: Analysis::default(),
             keep_trace: false,
             estimates: Vec::new(),
+            detections: Vec::new(),
+            outputs: Vec::new(),
         }
     }
 
@@ -140,39 +147,46 @@ impl Pipeline {
         self.analysis.samples += 1;
         self.analysis.duration_s = s.t_s;
         let mut estimates = std::mem::take(&mut self.estimates);
-        estimates.clear();
-        self.orientation.push_into(s, &mut estimates);
-        self.feed(&estimates);
+        Operator::push(&mut self.orientation, s, &mut estimates);
+        self.feed(&mut estimates);
         self.estimates = estimates;
     }
 
-    fn feed(&mut self, estimates: &[Estimate]) {
-        for e in estimates {
-            let (m, p) = motion(e);
+    fn feed(&mut self, estimates: &mut Vec<Estimate>) {
+        let mut detections = std::mem::take(&mut self.detections);
+        for e in estimates.drain(..) {
+            let (m, p) = motion(&e);
             if self.keep_trace {
                 self.analysis.trace.push([m.t_s, m.vertical_acc_mps2]);
             }
-            self.estimator.push_sample(p);
-            let detections = self.detector.push(m);
-            self.detections(detections);
+            self.estimate(EstimatorInput::Sample(p));
+            Operator::push(&mut self.detector, m, &mut detections);
+            self.detected(&mut detections);
         }
+        self.detections = detections;
     }
 
-    fn detections(&mut self, detections: Vec<Detection>) {
-        for d in detections {
+    fn detected(&mut self, detections: &mut Vec<Detection>) {
+        for d in detections.drain(..) {
             match d {
                 Detection::Event(e) => {
                     self.analysis.events.push(e);
-                    let outputs = self.estimator.push_event(e);
-                    self.outputs(outputs);
+                    self.estimate(EstimatorInput::Event(e));
                 }
                 Detection::Turn(t) => self.analysis.turns.push(t),
             }
         }
     }
 
-    fn outputs(&mut self, outputs: Vec<Output>) {
-        for o in outputs {
+    fn estimate(&mut self, input: EstimatorInput) {
+        let mut outputs = std::mem::take(&mut self.outputs);
+        Operator::push(&mut self.estimator, input, &mut outputs);
+        self.collect(&mut outputs);
+        self.outputs = outputs;
+    }
+
+    fn collect(&mut self, outputs: &mut Vec<Output>) {
+        for o in outputs.drain(..) {
             match o {
                 Output::Step(s) => self.analysis.steps.push(s),
                 Output::Stride(s) => self.analysis.strides.push(s),
@@ -182,12 +196,15 @@ impl Pipeline {
     }
 
     pub fn finish(mut self) -> Analysis {
-        let rest = self.orientation.finish();
-        self.feed(&rest);
-        let detections = self.detector.finish();
-        self.detections(detections);
-        let outputs = self.estimator.finish();
-        self.outputs(outputs);
+        let mut estimates = Vec::new();
+        Operator::finish(&mut self.orientation, &mut estimates);
+        self.feed(&mut estimates);
+        let mut detections = Vec::new();
+        Operator::finish(&mut self.detector, &mut detections);
+        self.detected(&mut detections);
+        let mut outputs = Vec::new();
+        Operator::finish(&mut self.estimator, &mut outputs);
+        self.collect(&mut outputs);
         self.analysis.detector = self.detector.counters;
         self.analysis.estimator = self.estimator.counters;
         self.analysis

@@ -1,0 +1,166 @@
+use super::*;
+use gait_schemas::v1::ImuRaw;
+use prost::Message;
+
+fn imu(seq: u64) -> Vec<u8> {
+    let mut m = ImuRaw {
+        acc_x: seq as i32,
+        ..Default::default()
+    };
+    gait_schemas::Stamped::header_mut(&mut m).seq = seq;
+    m.encode_to_vec()
+}
+
+#[test]
+fn write_finish_read_back() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("a.mcap");
+    let mut w = RecordingWriter::create(&path, &WriterOptions::default()).unwrap();
+    for i in 0..1000u64 {
+        w.write(
+            "gait/lb01/imu/raw",
+            "gait.v1.ImuRaw",
+            i as u32,
+            1_000 + i,
+            900 + i,
+            &imu(i),
+        )
+        .unwrap();
+    }
+    w.write_metadata("session", [("id".to_owned(), "s1".to_owned())].into())
+        .unwrap();
+    assert!(part_path(&path).exists());
+    w.finish().unwrap();
+    assert!(!part_path(&path).exists());
+    let r = Recording::open(&path).unwrap();
+    let summary = r.summary().unwrap();
+    assert_eq!(summary.stats.unwrap().message_count, 1000);
+    let all: Vec<_> = r.messages().unwrap().collect::<Result<_, _>>().unwrap();
+    assert_eq!(all.len(), 1000);
+    assert_eq!(all[7].data, imu(7));
+    assert_eq!(all[7].log_time, 1_007);
+    assert_eq!(all[7].publish_time, 907);
+    assert_eq!(r.metadata().unwrap()["session"]["id"], "s1");
+}
+
+#[test]
+fn unknown_schema_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut w =
+        RecordingWriter::create(&dir.path().join("b.mcap"), &WriterOptions::default()).unwrap();
+    let err = w.write("x", "acme.Secret", 0, 1, 1, b"").unwrap_err();
+    assert!(matches!(err, RecordingError::UnknownSchema(_)));
+    w.abandon();
+    assert!(!part_path(&dir.path().join("b.mcap")).exists());
+}
+
+#[test]
+fn killed_writer_is_recovered_up_to_last_flush() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("c.mcap");
+    let mut w = RecordingWriter::create(&path, &WriterOptions::default()).unwrap();
+    w.write_metadata("session", [("id".to_owned(), "s2".to_owned())].into())
+        .unwrap();
+    for i in 0..500u64 {
+        w.write(
+            "gait/lb01/imu/raw",
+            "gait.v1.ImuRaw",
+            i as u32,
+            10 + i,
+            10 + i,
+            &imu(i),
+        )
+        .unwrap();
+    }
+    w.flush().unwrap();
+    for i in 500..600u64 {
+        w.write(
+            "gait/lb01/imu/raw",
+            "gait.v1.ImuRaw",
+            i as u32,
+            10 + i,
+            10 + i,
+            &imu(i),
+        )
+        .unwrap();
+    }
+    // Simulate kill -9: the process dies, nothing more reaches the file.
+    std::mem::forget(w);
+    let part = part_path(&path);
+    assert!(Recording::open(&part).unwrap().summary().is_err());
+    let out = dir.path().join("c.recovered.mcap");
+    let rec = recover(&part, &out, false).unwrap();
+    assert_eq!(rec.messages, 500);
+    assert_eq!(rec.metadata_records, 1);
+    let r = Recording::open(&out).unwrap();
+    let seqs: Vec<u32> = r.messages().unwrap().map(|m| m.unwrap().sequence).collect();
+    assert_eq!(seqs, (0..500).collect::<Vec<_>>());
+    assert_eq!(r.metadata().unwrap()["session"]["id"], "s2");
+}
+
+/// `gait recover NAME.mcap.part -o NAME.mcap` (and the default output, the same name) leaves
+/// the input as it was; an output that is the input is refused, also with `--overwrite`.
+#[test]
+fn recovery_never_writes_its_input() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("e.mcap");
+    let mut w = RecordingWriter::create(&path, &WriterOptions::default()).unwrap();
+    for i in 0..300u64 {
+        w.write(
+            "gait/lb01/imu/raw",
+            "gait.v1.ImuRaw",
+            i as u32,
+            10 + i,
+            10 + i,
+            &imu(i),
+        )
+        .unwrap();
+    }
+    w.flush().unwrap();
+    std::mem::forget(w);
+    let part = part_path(&path);
+    let before = std::fs::read(&part).unwrap();
+    let rec = recover(&part, &path, false).unwrap();
+    assert_eq!(rec.messages, 300);
+    assert_eq!(std::fs::read(&part).unwrap(), before);
+    let n = Recording::open(&path).unwrap().messages().unwrap().count();
+    assert_eq!(n, 300);
+    for overwrite in [false, true] {
+        let err = recover(&part, &part, overwrite).unwrap_err();
+        assert!(matches!(err, RecordingError::OutputIsInput(_)), "{err}");
+    }
+    assert_eq!(std::fs::read(&part).unwrap(), before);
+    let names: Vec<_> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name().into_string().unwrap())
+        .collect();
+    assert_eq!(names.len(), 2, "no temporary file left: {names:?}");
+}
+
+#[test]
+fn truncated_file_is_a_clear_error() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("d.mcap");
+    let mut w = RecordingWriter::create(&path, &WriterOptions::default()).unwrap();
+    for i in 0..100u64 {
+        w.write(
+            "gait/lb01/imu/raw",
+            "gait.v1.ImuRaw",
+            i as u32,
+            10 + i,
+            10 + i,
+            &imu(i),
+        )
+        .unwrap();
+    }
+    w.finish().unwrap();
+    let bytes = std::fs::read(&path).unwrap();
+    let cut = dir.path().join("cut.mcap");
+    std::fs::write(&cut, &bytes[..bytes.len() / 2]).unwrap();
+    let err = Recording::open(&cut).unwrap().summary().unwrap_err();
+    assert!(err.to_string().contains("gait recover"), "{err}");
+    std::fs::write(&cut, b"not an mcap").unwrap();
+    assert!(recover(&cut, &dir.path().join("x.mcap"), false).is_err());
+    assert!(!dir.path().join("x.mcap").exists());
+    assert!(!part_path(&dir.path().join("x.mcap")).exists());
+}
