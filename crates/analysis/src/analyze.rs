@@ -6,7 +6,10 @@ use std::path::{Path, PathBuf};
 use crate::orientation::FilterArgs;
 use anyhow::{Context, bail};
 use gait_events::{DetectorParams, EventKind, Side};
-use gait_io::{refuse_overwriting_inputs, stream_input, write_atomically, write_atomically_with};
+use gait_io::{
+    refuse_overwriting_inputs, stream_input, stream_input_threaded, write_atomically,
+    write_atomically_with,
+};
 use gait_model::AxisMap;
 use gait_model::formats::AnalysisFile;
 use gait_parameters::EstimatorParams;
@@ -17,8 +20,31 @@ use crate::pipeline::{Analysis, AnalysisConfig, Pipeline};
 
 #[derive(clap::Args, Debug, Clone)]
 pub struct AnalyzeArgs {
-    /// Recording (.mcap with gait.v1.ImuCalibrated) or IMU CSV (t_s, acc_*_mps2, gyr_*_rads[, mag_*_ut])
-    pub input: PathBuf,
+    /// Recordings (.mcap with gait.v1.ImuCalibrated) or IMU CSVs (t_s, acc_*_mps2, gyr_*_rads[, mag_*_ut]), or folders of them: several inputs are analysed at once on every core (--out)
+    #[arg(required = true, num_args = 1..)]
+    pub inputs: Vec<PathBuf>,
+    /// Write the whole analysis as JSON (one input)
+    #[arg(long)]
+    pub json: Option<PathBuf>,
+    /// Write events.csv, steps.csv, strides.csv, bouts.csv into this folder (one input)
+    #[arg(long)]
+    pub csv: Option<PathBuf>,
+    /// Several inputs: write NAME.json of each and sessions.csv (one row per input) into this folder
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Several inputs: also write each input's CSV tables into OUT/NAME/
+    #[arg(long, requires = "out")]
+    pub tables: bool,
+    /// Several inputs: analyses at once [default: the machine's cores]
+    #[arg(long)]
+    pub jobs: Option<usize>,
+    #[command(flatten)]
+    pub options: AnalysisOptions,
+}
+
+/// How every input is analysed.
+#[derive(clap::Args, Debug, Clone)]
+pub struct AnalysisOptions {
     /// Where each sensor axis points in the body (x forward, y left, z up); needed for the pelvis angles only
     #[arg(long)]
     pub axes: Option<AxisMap>,
@@ -31,12 +57,6 @@ pub struct AnalyzeArgs {
     /// Multiplier of the inverted pendulum's step length
     #[arg(long, default_value_t = EstimatorParams::default().step_length_factor)]
     pub step_factor: f64,
-    /// Write the whole analysis as JSON
-    #[arg(long)]
-    pub json: Option<PathBuf>,
-    /// Write events.csv, steps.csv, strides.csv, bouts.csv into this folder
-    #[arg(long)]
-    pub csv: Option<PathBuf>,
     /// Orientation filter (the node's options)
     #[command(flatten)]
     pub filter: FilterArgs,
@@ -63,7 +83,7 @@ pub fn leg_length(leg_length: Option<f64>, height: Option<f64>) -> anyhow::Resul
 /// Sensor height / body height of mobgap-lab's participants (0.606, 0.617, 0.580).
 pub const SENSOR_HEIGHT_RATIO: f64 = 0.6;
 
-pub fn config(args: &AnalyzeArgs) -> anyhow::Result<AnalysisConfig> {
+pub fn config(args: &AnalysisOptions) -> anyhow::Result<AnalysisConfig> {
     let leg_length_m = leg_length(args.leg_length, args.height)?;
     if !(args.step_factor.is_finite() && (0.5..=2.0).contains(&args.step_factor)) {
         bail!(
@@ -83,27 +103,44 @@ pub fn config(args: &AnalyzeArgs) -> anyhow::Result<AnalysisConfig> {
     })
 }
 
-/// Runs the analysis of `input` with a progress bar on long inputs.
+/// How [`analyze_file_with`] runs.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Run {
+    /// Keep the vertical-acceleration trace (the report's plot).
+    pub trace: bool,
+    /// Read the input on a thread of its own (one file at a time: the reading and the
+    /// analysis overlap); a folder's files run one thread each instead.
+    pub reader_thread: bool,
+    /// A spinner on a terminal for long inputs.
+    pub progress: bool,
+}
+
+/// Runs the analysis of `input`: its reading on a second thread, a spinner on long inputs.
 pub fn analyze_file(
     input: &Path,
     axes: Option<&AxisMap>,
     fs: Option<f64>,
     config: &AnalysisConfig,
 ) -> anyhow::Result<Analysis> {
-    analyze_file_with(input, axes, fs, config, false)
+    let run = Run {
+        reader_thread: true,
+        progress: true,
+        ..Run::default()
+    };
+    analyze_file_with(input, axes, fs, config, run)
 }
 
-/// [`analyze_file`], optionally keeping the vertical-acceleration trace (for the report).
+/// [`analyze_file`] as `run` says.
 pub fn analyze_file_with(
     input: &Path,
     axes: Option<&AxisMap>,
     fs: Option<f64>,
     config: &AnalysisConfig,
-    trace: bool,
+    run: Run,
 ) -> anyhow::Result<Analysis> {
     // Sample by sample from the file: memory stays bounded however long the recording is.
     let big = std::fs::metadata(input).is_ok_and(|m| m.len() > 50_000_000);
-    let bar = if big && std::io::IsTerminal::is_terminal(&std::io::stderr()) {
+    let bar = if run.progress && big && std::io::IsTerminal::is_terminal(&std::io::stderr()) {
         indicatif::ProgressBar::new_spinner()
             .with_message("samples analysed")
             .with_style(
@@ -114,17 +151,22 @@ pub fn analyze_file_with(
         indicatif::ProgressBar::hidden()
     };
     let mut pipeline = Pipeline::new(config);
-    if trace {
+    if run.trace {
         pipeline = pipeline.keep_trace();
     }
     let mut i = 0u64;
-    let read = stream_input(input, axes, fs, |s| {
+    let each = |s: gait_io::InputSample| {
         pipeline.push(s.imu);
         i += 1;
         if i.is_multiple_of(100_000) {
             bar.set_position(i);
         }
-    })?;
+    };
+    let read = if run.reader_thread {
+        stream_input_threaded(input, axes, fs, each)?
+    } else {
+        stream_input(input, axes, fs, each)?
+    };
     bar.finish_and_clear();
     let mut analysis = pipeline.finish();
     analysis.time_origin_s = read.time_origin_s;
@@ -495,21 +537,35 @@ pub fn write_tables(a: &Analysis, dir: &Path) -> anyhow::Result<()> {
 }
 
 /// The tables `--csv DIR` writes.
-const TABLES: [&str; 4] = ["events.csv", "steps.csv", "strides.csv", "bouts.csv"];
+pub const TABLES: [&str; 4] = ["events.csv", "steps.csv", "strides.csv", "bouts.csv"];
 
 pub fn run(args: &AnalyzeArgs) -> anyhow::Result<String> {
-    let config = config(args)?;
+    let config = config(&args.options)?;
+    let single = match args.inputs.as_slice() {
+        [one] if !one.is_dir() && args.out.is_none() => one,
+        _ => {
+            if args.json.is_some() || args.csv.is_some() {
+                bail!("with several inputs or a folder, write the results with --out DIR");
+            }
+            let out = args
+                .out
+                .as_ref()
+                .context("with several inputs or a folder, say where the results go: --out DIR")?;
+            return crate::cohort::run(args, &config, out);
+        }
+    };
     let outputs = args.json.iter().cloned().chain(
         args.csv
             .iter()
             .flat_map(|dir| TABLES.iter().map(move |name| dir.join(name))),
     );
     for output in outputs {
-        refuse_overwriting_inputs(&output, &[&args.input])?;
+        refuse_overwriting_inputs(&output, &args.options.filter.inputs(single))?;
     }
-    let analysis = analyze_file(&args.input, args.axes.as_ref(), args.filter.fs, &config)?;
+    let options = &args.options;
+    let analysis = analyze_file(single, options.axes.as_ref(), options.filter.fs, &config)?;
     if let Some(path) = &args.json {
-        write_atomically_with(path, |out| write_json(&analysis, &args.input, &config, out))?;
+        write_atomically_with(path, |out| write_json(&analysis, single, &config, out))?;
     }
     if let Some(dir) = &args.csv {
         write_tables(&analysis, dir)?;
@@ -536,7 +592,7 @@ pub fn run(args: &AnalyzeArgs) -> anyhow::Result<String> {
         ));
     }
     // The pelvis angles are body angles only when the axes are known.
-    if args.axes.is_some() {
+    if args.options.axes.is_some() {
         out.push_str(&pelvis_ranges(&analysis));
     }
     Ok(out)

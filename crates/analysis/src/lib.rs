@@ -1,7 +1,7 @@
 //! The offline tools: the nodes' cores run in process over a file, at the machine's speed.
 //!
 //! - [`pipeline`]: orientation → events → parameters, sample by sample;
-//! - [`analyze`] (`gait analyze`), [`eval`] (`gait analyze-eval`, against reference systems),
+//! - [`analyze`] (`gait analyze`; [`cohort`]: many inputs on every core), [`eval`] (`gait analyze-eval`, against reference systems),
 //!   [`report`] (`gait report`);
 //! - [`orientation`] (`gait orientation`, `gait orientation-eval`), [`noise`] (`gait noise`),
 //!   [`calibrate`] (`gait calibrate`), [`plot`] (the Allan deviation's SVG).
@@ -10,6 +10,7 @@
 
 pub mod analyze;
 pub mod calibrate;
+pub mod cohort;
 pub mod eval;
 pub mod noise;
 pub mod options;

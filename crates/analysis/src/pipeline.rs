@@ -3,9 +3,9 @@
 use gait_events::{
     Detection, DetectorCounters, DetectorParams, EventDetector, GaitEvent, MotionSample, Turn,
 };
+use gait_model::Operator;
 use gait_orientation::estimator::{Estimate, EstimatorConfig, ImuSample, OrientationEstimator};
 use gait_orientation::quat;
-use gait_model::Operator;
 use gait_parameters::estimator::{EstimatorCounters, EstimatorInput, Output};
 use gait_parameters::{Bout, EstimatorParams, ParameterEstimator, PelvisSample, Step, Stride};
 

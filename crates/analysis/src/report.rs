@@ -10,16 +10,18 @@ use anyhow::Context;
 use plotters::prelude::*;
 use serde_json::Value;
 
-use crate::analyze::{AnalyzeArgs, analysis_file, analyze_file_with, config};
+use crate::analyze::{AnalysisOptions, analysis_file, analyze_file_with, config};
 
 #[derive(clap::Args, Debug, Clone)]
 pub struct ReportArgs {
+    /// A recording, an IMU CSV, or a `gait analyze --json` file
+    pub input: PathBuf,
     /// Output HTML file
     #[arg(short, long)]
     pub output: PathBuf,
-    /// Analysis options (INPUT: a recording, an IMU CSV, or a `gait analyze --json` file)
+    /// Analysis options (for a recording or an IMU CSV)
     #[command(flatten)]
-    pub analyze: AnalyzeArgs,
+    pub analyze: AnalysisOptions,
 }
 
 /// A normative range and where it comes from.
@@ -629,7 +631,7 @@ fn session_metadata(path: &Path) -> BTreeMap<String, String> {
 }
 
 pub fn run(args: &ReportArgs) -> anyhow::Result<String> {
-    let input = &args.analyze.input;
+    let input = &args.input;
     gait_io::refuse_overwriting_inputs(&args.output, &args.analyze.filter.inputs(input))?;
     let (json, trace, meta) = if input.extension().is_some_and(|e| e == "json") {
         let bytes =
@@ -643,12 +645,17 @@ pub fn run(args: &ReportArgs) -> anyhow::Result<String> {
         (serde_json::to_value(file)?, None, BTreeMap::new())
     } else {
         let config = config(&args.analyze)?;
+        let run = crate::analyze::Run {
+            trace: true,
+            reader_thread: true,
+            progress: true,
+        };
         let analysis = analyze_file_with(
             input,
             args.analyze.axes.as_ref(),
             args.analyze.filter.fs,
             &config,
-            true,
+            run,
         )?;
         let meta = if input.extension().is_some_and(|e| e == "mcap") {
             session_metadata(input)

@@ -2,61 +2,129 @@
 //! gaus1 wavelet is the derivative of a Gaussian smoothing: scale a ↔ σ = a / (√2 · fs)),
 //! derivatives, and normalised autocorrelation.
 
-/// Gaussian-smoothed copy of `x` with σ in samples; near the ends the kernel is renormalised
-/// over the samples that exist (no padding artefacts).
+/// A Gaussian kernel of σ samples over ±⌈4σ⌉, and its sum.
+#[derive(Debug)]
+pub struct Kernel {
+    pub sigma: f64,
+    pub half: usize,
+    pub weights: Vec<f64>,
+    pub total: f64,
+}
+
+impl Kernel {
+    pub fn new(sigma: f64) -> Kernel {
+        let half = (4.0 * sigma).ceil() as isize;
+        let weights: Vec<f64> = (-half..=half)
+            .map(|k| (-(k * k) as f64 / (2.0 * sigma * sigma)).exp())
+            .collect();
+        let total = weights.iter().sum();
+        Kernel {
+            sigma,
+            half: half as usize,
+            weights,
+            total,
+        }
+    }
+}
+
+/// The Gaussian kernels a detector uses (a few dozen σ), each built once.
+#[derive(Debug, Default)]
+pub struct Kernels {
+    by_sigma: std::collections::HashMap<u64, std::sync::Arc<Kernel>>,
+}
+
+impl Kernels {
+    pub fn get(&mut self, sigma: f64) -> std::sync::Arc<Kernel> {
+        self.by_sigma
+            .entry(sigma.to_bits())
+            .or_insert_with(|| std::sync::Arc::new(Kernel::new(sigma)))
+            .clone()
+    }
+}
+
+/// Σ a·b with eight running sums (the compiler vectorises it; a single running sum cannot be).
+#[inline]
+pub fn dot(a: &[f64], b: &[f64]) -> f64 {
+    let n = a.len().min(b.len());
+    let (a, b) = (&a[..n], &b[..n]);
+    let mut acc = [0.0f64; 8];
+    let mut chunks_a = a.chunks_exact(8);
+    let mut chunks_b = b.chunks_exact(8);
+    for (x, y) in (&mut chunks_a).zip(&mut chunks_b) {
+        for k in 0..8 {
+            acc[k] += x[k] * y[k];
+        }
+    }
+    let tail: f64 = chunks_a
+        .remainder()
+        .iter()
+        .zip(chunks_b.remainder())
+        .map(|(x, y)| x * y)
+        .sum();
+    ((acc[0] + acc[1]) + (acc[2] + acc[3])) + ((acc[4] + acc[5]) + (acc[6] + acc[7])) + tail
+}
+
+/// The Gaussian-smoothed `x` at index `i`; near the ends the kernel is renormalised over the
+/// samples that exist (no padding artefacts).
+#[inline]
+pub fn smooth_at(x: &[f64], k: &Kernel, i: usize) -> f64 {
+    let h = k.half;
+    if i >= h && i + h < x.len() {
+        return dot(&x[i - h..=i + h], &k.weights) / k.total;
+    }
+    if x.is_empty() {
+        return f64::NAN;
+    }
+    let lo = i.saturating_sub(h);
+    let hi = (i + h + 1).min(x.len());
+    let w = &k.weights[lo + h - i..hi + h - i];
+    dot(&x[lo..hi], w) / w.iter().sum::<f64>()
+}
+
+/// Gaussian-smoothed copy of `x` with σ in samples (renormalised at the ends, as [`smooth_at`]).
 pub fn gaussian(x: &[f64], sigma: f64) -> Vec<f64> {
     if sigma <= 0.0 || x.is_empty() {
         return x.to_vec();
     }
-    let half = (4.0 * sigma).ceil() as isize;
-    let kernel: Vec<f64> = (-half..=half)
-        .map(|k| (-(k * k) as f64 / (2.0 * sigma * sigma)).exp())
-        .collect();
-    let n = x.len() as isize;
-    (0..n)
-        .map(|i| {
-            let (mut sum, mut weight) = (0.0, 0.0);
-            for (j, w) in (i - half..=i + half).zip(&kernel) {
-                if (0..n).contains(&j) {
-                    sum += w * x[j as usize];
-                    weight += w;
-                }
-            }
-            sum / weight
-        })
-        .collect()
+    let k = Kernel::new(sigma);
+    let mut out = Vec::new();
+    smooth_into(x, &k, &mut out);
+    out
 }
 
-/// One value of [`gaussian`]: the smoothed `x` at index `i` (the same arithmetic).
+/// [`gaussian`] into a reused buffer, with a built kernel.
+pub fn smooth_into(x: &[f64], k: &Kernel, out: &mut Vec<f64>) {
+    out.clear();
+    out.extend((0..x.len()).map(|i| smooth_at(x, k, i)));
+}
+
+/// One value of [`gaussian`]: the smoothed `x` at index `i`.
 pub fn gaussian_at(x: &[f64], sigma: f64, i: usize) -> f64 {
     if sigma <= 0.0 || x.is_empty() {
         return x.get(i).copied().unwrap_or(f64::NAN);
     }
-    let half = (4.0 * sigma).ceil() as isize;
-    let (n, i) = (x.len() as isize, i as isize);
-    let (mut sum, mut weight) = (0.0, 0.0);
-    for k in -half..=half {
-        let j = i + k;
-        if (0..n).contains(&j) {
-            let w = (-(k * k) as f64 / (2.0 * sigma * sigma)).exp();
-            sum += w * x[j as usize];
-            weight += w;
-        }
-    }
-    sum / weight
+    smooth_at(x, &Kernel::new(sigma), i)
 }
 
 /// Central-difference derivative per sample (one-sided at the ends).
 pub fn derivative(x: &[f64]) -> Vec<f64> {
+    let mut out = Vec::new();
+    derivative_into(x, &mut out);
+    out
+}
+
+/// [`derivative`] into a reused buffer.
+pub fn derivative_into(x: &[f64], out: &mut Vec<f64>) {
     let n = x.len();
-    (0..n)
-        .map(|i| match (i.checked_sub(1), (i + 1 < n).then_some(i + 1)) {
+    out.clear();
+    out.extend(
+        (0..n).map(|i| match (i.checked_sub(1), (i + 1 < n).then_some(i + 1)) {
             (Some(a), Some(b)) => (x[b] - x[a]) / 2.0,
             (None, Some(b)) => x[b] - x[i],
             (Some(a), None) => x[i] - x[a],
             (None, None) => 0.0,
-        })
-        .collect()
+        }),
+    );
 }
 
 pub fn mean(x: &[f64]) -> f64 {
@@ -79,9 +147,24 @@ pub fn std(x: &[f64]) -> f64 {
 /// shortest lag that is a local maximum within 80 % of the best one (a step, not a stride, when
 /// the two feet differ).
 pub fn dominant_period(x: &[f64], lags: std::ops::RangeInclusive<usize>) -> Option<(usize, f64)> {
+    dominant_period_with(x, lags).map(|p| (p.lag, p.r))
+}
+
+/// The period [`dominant_period_with`] finds: its lag, its autocorrelation and the
+/// autocorrelation at the lags either side.
+#[derive(Debug, Clone, Copy)]
+pub struct Period {
+    pub lag: usize,
+    pub r: f64,
+    pub before: f64,
+    pub after: f64,
+}
+
+/// [`dominant_period`] with the autocorrelation at the lags either side of the one found.
+pub fn dominant_period_with(x: &[f64], lags: std::ops::RangeInclusive<usize>) -> Option<Period> {
     let m = mean(x);
     let d: Vec<f64> = x.iter().map(|v| v - m).collect();
-    let energy: f64 = d.iter().map(|v| v * v).sum();
+    let energy: f64 = dot(&d, &d);
     if energy <= 0.0 {
         return None;
     }
@@ -94,20 +177,18 @@ pub fn dominant_period(x: &[f64], lags: std::ops::RangeInclusive<usize>) -> Opti
     }
     let r: Vec<f64> = (lo - 1..=hi + 1)
         .map(|lag| {
-            d[..d.len() - lag]
-                .iter()
-                .zip(&d[lag..])
-                .map(|(a, b)| a * b)
-                .sum::<f64>()
-                / energy
-                * d.len() as f64
-                / (d.len() - lag) as f64
+            dot(&d[..d.len() - lag], &d[lag..]) / energy * d.len() as f64 / (d.len() - lag) as f64
         })
         .collect();
     let best = r[1..r.len() - 1].iter().copied().fold(f64::MIN, f64::max);
     (1..r.len() - 1)
         .find(|&i| r[i] >= r[i - 1] && r[i] >= r[i + 1] && r[i] >= 0.8 * best)
-        .map(|i| (lo - 1 + i, r[i]))
+        .map(|i| Period {
+            lag: lo - 1 + i,
+            r: r[i],
+            before: r[i - 1],
+            after: r[i + 1],
+        })
 }
 
 #[cfg(test)]

@@ -46,6 +46,8 @@ pub struct InputSummary {
     pub samples: u64,
     pub has_mag: bool,
     pub skipped_non_finite: u64,
+    /// Messages of a recording without a time stamp (skipped: they cannot be placed).
+    pub skipped_unstamped: u64,
     /// The input's own time of its first sample, which the stream puts at t = 0: a CSV's first
     /// `t_s` (0 with `fs`: row 0 is t = 0), a recording's first stamp in Unix seconds.
     pub time_origin_s: f64,
@@ -80,53 +82,72 @@ pub fn stream_input(
         // Messages are logged as they arrived: put them in time order through a window
         // (bounded memory for a recording of any length) rather than all at once.
         const WINDOW: usize = 4096;
-        let mut pending: Vec<ImuCalibrated> = Vec::new();
-        let mut t0: Option<u64> = None;
-        let mut emit_sorted =
-            |pending: &mut Vec<ImuCalibrated>, keep: usize, read: &mut InputSummary| {
-                pending.sort_by_key(|m| m.stamp_ns().unwrap_or(0));
-                let n = pending.len().saturating_sub(keep);
-                for m in pending.drain(..n) {
-                    let v = |v: Option<gait_schemas::foxglove::Vector3>| {
-                        let v = v.unwrap_or_default();
-                        map([v.x, v.y, v.z])
-                    };
-                    read.has_mag |= m.has_mag;
-                    let stamp = m.stamp_ns().unwrap_or(0);
-                    let t0 = *t0.get_or_insert_with(|| {
-                        read.time_origin_s = stamp as f64 * 1e-9;
-                        stamp
-                    });
-                    let imu = ImuSample {
-                        // --fs numbers the messages instead.
-                        t_s: fs.map_or(stamp.saturating_sub(t0) as f64 * 1e-9, |fs| {
-                            read.samples as f64 / fs
-                        }),
-                        acc: v(m.acc_mps2),
-                        gyr: v(m.gyr_radps),
-                        mag: m.has_mag.then(|| v(m.mag_ut)),
-                    };
-                    let sample = InputSample {
-                        imu,
-                        reference: None,
-                        movement: true,
-                    };
-                    emit(sample, read);
-                }
-            };
-        for m in recording.messages()? {
-            let m = m?;
-            if m.schema_name == "gait.v1.ImuCalibrated" {
-                pending.push(
-                    ImuCalibrated::decode(m.data.as_slice()).with_context(|| {
-                        format!("{}: undecodable ImuCalibrated", path.display())
-                    })?,
-                );
-                if pending.len() >= 2 * WINDOW {
-                    emit_sorted(&mut pending, WINDOW, &mut read);
-                }
-            }
+        /// What a sample needs of its message (decoded into one reused message: no
+        /// allocation per sample).
+        #[derive(Clone, Copy)]
+        struct Pending {
+            stamp: u64,
+            acc: [f64; 3],
+            gyr: [f64; 3],
+            mag: Option<[f64; 3]>,
         }
+        let mut pending: Vec<Pending> = Vec::with_capacity(2 * WINDOW);
+        let mut t0: Option<u64> = None;
+        let mut emit_sorted = |pending: &mut Vec<Pending>, keep: usize, read: &mut InputSummary| {
+            pending.sort_by_key(|m| m.stamp);
+            let n = pending.len().saturating_sub(keep);
+            for m in pending.drain(..n) {
+                read.has_mag |= m.mag.is_some();
+                let t0 = *t0.get_or_insert_with(|| {
+                    read.time_origin_s = m.stamp as f64 * 1e-9;
+                    m.stamp
+                });
+                let imu = ImuSample {
+                    // --fs numbers the messages instead.
+                    t_s: fs.map_or(m.stamp.saturating_sub(t0) as f64 * 1e-9, |fs| {
+                        read.samples as f64 / fs
+                    }),
+                    acc: map(m.acc),
+                    gyr: map(m.gyr),
+                    mag: m.mag.map(map),
+                };
+                let sample = InputSample {
+                    imu,
+                    reference: None,
+                    movement: true,
+                };
+                emit(sample, read);
+            }
+        };
+        let mut message = ImuCalibrated::default();
+        let v = |v: Option<gait_schemas::foxglove::Vector3>| {
+            let v = v.unwrap_or_default();
+            [v.x, v.y, v.z]
+        };
+        recording.visit_messages(|schema, _topic, _log_time, data| {
+            if schema != "gait.v1.ImuCalibrated" {
+                return Ok(());
+            }
+            message.clear();
+            message
+                .merge(data)
+                .with_context(|| format!("{}: undecodable ImuCalibrated", path.display()))?;
+            // A sample without a time cannot be placed: skipped, counted.
+            let Some(stamp) = message.stamp_ns() else {
+                read.skipped_unstamped += 1;
+                return Ok(());
+            };
+            pending.push(Pending {
+                stamp,
+                acc: v(message.acc_mps2),
+                gyr: v(message.gyr_radps),
+                mag: message.has_mag.then(|| v(message.mag_ut)),
+            });
+            if pending.len() >= 2 * WINDOW {
+                emit_sorted(&mut pending, WINDOW, &mut read);
+            }
+            Ok(())
+        })?;
         emit_sorted(&mut pending, 0, &mut read);
         if read.samples == 0 {
             bail!(
@@ -169,6 +190,44 @@ pub fn stream_input(
         bail!("{}: no samples", path.display());
     }
     Ok(read)
+}
+
+/// [`stream_input`] with the reading (decompression, decoding, ordering) on a thread of its own,
+/// handing samples over in batches: the caller's analysis and the reading overlap on two cores.
+/// The same samples in the same order as [`stream_input`].
+pub fn stream_input_threaded(
+    path: &Path,
+    axes: Option<&AxisMap>,
+    fs: Option<f64>,
+    mut each: impl FnMut(InputSample),
+) -> anyhow::Result<InputSummary> {
+    const BATCH: usize = 4096;
+    let (tx, rx) = std::sync::mpsc::sync_channel::<Vec<InputSample>>(4);
+    let (path, axes) = (path.to_owned(), axes.copied());
+    let reader = std::thread::Builder::new()
+        .name("gait-reader".into())
+        .spawn(move || {
+            let mut batch = Vec::with_capacity(BATCH);
+            let summary = stream_input(&path, axes.as_ref(), fs, |s| {
+                batch.push(s);
+                if batch.len() == BATCH {
+                    // A closed channel means the caller stopped: nothing more to hand over.
+                    let _ = tx.send(std::mem::replace(&mut batch, Vec::with_capacity(BATCH)));
+                }
+            });
+            if !batch.is_empty() {
+                let _ = tx.send(batch);
+            }
+            summary
+        })?;
+    for batch in rx {
+        for s in batch {
+            each(s);
+        }
+    }
+    reader
+        .join()
+        .map_err(|_| anyhow::anyhow!("the reader thread failed"))?
 }
 
 #[cfg(test)]

@@ -41,6 +41,10 @@ pub enum RecordingError {
     OutputIsInput(PathBuf),
 }
 
+/// No record of ours comes near this (a chunk is 1 MiB): a longer one is damage, refused before
+/// anything is allocated for it.
+pub const RECORD_LENGTH_LIMIT: usize = 1 << 28;
+
 /// Compression of the chunks of a recording.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum Compression {
@@ -338,6 +342,85 @@ impl Recording {
     {
         let stream = mcap::MessageStream::new(&self.map).map_err(|e| self.err(e))?;
         Ok(stream.map(move |m| m.map(owned).map_err(|e| self.err(e))))
+    }
+
+    /// All messages in file order, borrowed from the mapped file (no copy of the data, the
+    /// topic or the schema name): what a reader of a long recording uses. Fails on the first
+    /// damaged record.
+    pub fn messages_in_place(
+        &self,
+    ) -> Result<impl Iterator<Item = Result<mcap::Message<'_>, RecordingError>> + '_, RecordingError>
+    {
+        let stream = mcap::MessageStream::new(&self.map).map_err(|e| self.err(e))?;
+        Ok(stream.map(move |m| m.map_err(|e| self.err(e))))
+    }
+
+    /// Visits every message in file order without copying it: `visit(schema_name, topic,
+    /// log_time, data)`, with `data` borrowed from the reader's buffer (decompressed chunks
+    /// are read into one reused buffer; no allocation per message). The fast path of the
+    /// offline tools over long recordings. Stops at the first damaged record, or at the first
+    /// error `visit` returns.
+    pub fn visit_messages(
+        &self,
+        mut visit: impl FnMut(&str, &str, u64, &[u8]) -> anyhow::Result<()>,
+    ) -> anyhow::Result<()> {
+        use mcap::records::op;
+        use mcap::sans_io::linear_reader::{LinearReadEvent, LinearReader, LinearReaderOptions};
+        let mut reader = LinearReader::new_with_options(
+            LinearReaderOptions::default()
+                .with_validate_chunk_crcs(true)
+                .with_record_length_limit(RECORD_LENGTH_LIMIT),
+        );
+        let bytes = self.bytes();
+        let mut pos = 0;
+        let mut schemas: HashMap<u16, String> = HashMap::new();
+        // Channel id → (topic, schema name).
+        let mut channels: HashMap<u16, (String, String)> = HashMap::new();
+        let mut last: Option<(u16, String, String)> = None;
+        while let Some(event) = reader.next_event() {
+            match event.map_err(|e| self.err(e))? {
+                LinearReadEvent::ReadRequest(need) => {
+                    let n = need.min(bytes.len() - pos);
+                    reader.insert(n).copy_from_slice(&bytes[pos..pos + n]);
+                    reader.notify_read(n);
+                    pos += n;
+                }
+                LinearReadEvent::Record { opcode, data } => match opcode {
+                    op::MESSAGE => {
+                        // channel id (u16), sequence (u32), log time (u64), publish time (u64).
+                        let header = data
+                            .get(..22)
+                            .ok_or_else(|| self.err(mcap::McapError::UnexpectedEoc))?;
+                        let channel = u16::from_le_bytes([header[0], header[1]]);
+                        let log_time = u64::from_le_bytes(header[6..14].try_into()?);
+                        if last.as_ref().is_none_or(|(id, _, _)| *id != channel) {
+                            let (topic, schema) = channels.get(&channel).ok_or_else(|| {
+                                self.err(mcap::McapError::UnknownChannel(0, channel))
+                            })?;
+                            last = Some((channel, topic.clone(), schema.clone()));
+                        }
+                        if let Some((_, topic, schema)) = &last {
+                            visit(schema, topic, log_time, &data[22..])?;
+                        }
+                    }
+                    op::SCHEMA | op::CHANNEL => {
+                        match mcap::parse_record(opcode, data).map_err(|e| self.err(e))? {
+                            mcap::records::Record::Schema { header, .. } => {
+                                schemas.insert(header.id, header.name);
+                            }
+                            mcap::records::Record::Channel(c) => {
+                                let schema = schemas.get(&c.schema_id).cloned().unwrap_or_default();
+                                channels.insert(c.id, (c.topic, schema));
+                                last = None;
+                            }
+                            _ => {}
+                        }
+                    }
+                    _ => {}
+                },
+            }
+        }
+        Ok(())
     }
 
     /// Metadata records by name.

@@ -1,25 +1,10 @@
-//! The parameter-estimator core. Sans-IO and streaming: pelvis samples (time, vertical
-//! acceleration, pelvis angles) and gait events in; steps, strides and walking bouts out, each as
-//! soon as its last contact is known.
-//!
-//! - Step length by the inverted pendulum (Zijlstra & Hof 2003): 2·√(2·l·h − h²)·K, l the height
-//!   of the sensor above the floor (leg length), h the vertical excursion of the pelvis during the
-//!   step. h comes from double integration of the vertical acceleration over the step itself with
-//!   the constraints of periodic walking: no net velocity change and no net height change over a
-//!   step (linear trends removed), the mean vertical velocity zero. This replaces the thesis's
-//!   0.4 Hz high-pass filters (whose phase lag and transients bias h on short walks) and needs no
-//!   samples beyond the step, so live and offline results are identical. The pendulum's length
-//!   is then raised to an exponent about its value at a 3 cm excursion, L₀·(L/L₀)^p: on
-//!   mobgap-lab the pendulum under-estimates long and over-estimates short steps (the ratio
-//!   reference/pendulum grows with h, r = 0.45 on straight strides).
-//!   A turning step is shortened to the chord of its arc, sin(θ/2)/(θ/2) for a heading change θ
-//!   over the step (the yaw rate integrated): the pendulum measures the path, a step length is
-//!   the distance between the feet.
-//! - Strides: from a contact to the next contact of the same foot; stance = the foot's final
-//!   contact − its initial contact, swing = the next initial contact − the final contact, double
-//!   support = both feet on the ground (thesis eq. 3.19–3.22).
-//! - Bouts: contacts the event detector put in one walking bout; summary = means, SDs, CV and
-//!   left/right asymmetry; pelvis angles over the normalised cycle (101 points, from the 2nd contact).
+//! The parameter estimator (sans-IO, streaming): pelvis samples and gait events in; steps,
+//! strides and walking bouts out, each as soon as its last contact is known. A step's length
+//! is the inverted pendulum's ([`crate::step_length`]); a stride runs from a contact to the next
+//! of the same foot (stance, swing and double support from the final contacts between); a bout
+//! is the contacts the detector put in one walking bout, summarised over its steady steps
+//! ([`crate::bout`]), with the pelvis angles over the gait cycle ([`crate::pelvis`]). Method and
+//! figures: `docs/gait-analysis.md`.
 pub use crate::bout::{posture_change_deg, speed_over, steady};
 pub use crate::step_length::{
     REFERENCE_EXCURSION_M, chord, excursion, heading_change, pendulum_step, step_length,

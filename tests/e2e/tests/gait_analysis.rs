@@ -1036,3 +1036,98 @@ fn a_sensor_moved_by_hand_is_not_walking() {
     let html = std::fs::read_to_string(&html).unwrap();
     assert!(html.contains("Not walking, left out: 6 bout(s)"), "{html}");
 }
+
+/// A folder and several inputs at once: one JSON per input, one row per session in
+/// sessions.csv, a corrupt input reported by name and skipped while the others are written.
+#[test]
+fn a_cohort_is_analysed_at_once_and_a_bad_file_is_skipped() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = dir.path().join("cohort");
+    std::fs::create_dir_all(&data).unwrap();
+    let walk = repo().join("recordings/lab-walk.mcap");
+    std::fs::copy(&walk, data.join("s01.mcap")).unwrap();
+    std::fs::copy(
+        repo().join("recordings/lab-walk.imu.csv"),
+        data.join("s02.imu.csv"),
+    )
+    .unwrap();
+    let bytes = std::fs::read(&walk).unwrap();
+    std::fs::write(data.join("s03.mcap"), &bytes[..bytes.len() / 3]).unwrap();
+    std::fs::write(data.join("notes.txt"), "not an input").unwrap();
+    let out = dir.path().join("results");
+    let d = data.to_string_lossy().into_owned();
+    let o = out.to_string_lossy().into_owned();
+    let run = gait(&[
+        "analyze",
+        &d,
+        "--axes",
+        "x=up,y=right,z=forward",
+        "--out",
+        &o,
+    ]);
+    assert!(
+        !run.status.success(),
+        "a failed input makes the run fail: {}",
+        text(&run)
+    );
+    let all = text(&run);
+    assert!(all.contains("skipped") && all.contains("s03.mcap"), "{all}");
+    assert!(!all.contains("panicked"), "{all}");
+    // The good ones are written, and each equals a single run of the same file.
+    let single = dir.path().join("single.json");
+    let one = gait(&[
+        "analyze",
+        &data.join("s01.mcap").to_string_lossy(),
+        "--axes",
+        "x=up,y=right,z=forward",
+        "--json",
+        &single.to_string_lossy(),
+    ]);
+    assert!(one.status.success(), "{}", text(&one));
+    assert_eq!(
+        std::fs::read(out.join("s01.json")).unwrap(),
+        std::fs::read(&single).unwrap()
+    );
+    assert!(out.join("s02.json").exists());
+    assert!(!out.join("s03.json").exists());
+    let (head, rows) = {
+        let text = std::fs::read_to_string(out.join("sessions.csv")).unwrap();
+        let mut lines = text.lines().map(str::to_owned);
+        (lines.next().unwrap(), lines.collect::<Vec<_>>())
+    };
+    assert!(
+        head.starts_with("input,name,status,error,duration_s,n_bouts,n_steps"),
+        "{head}"
+    );
+    assert_eq!(rows.len(), 3, "{rows:?}");
+    assert!(rows[0].contains(",s01,ok,"), "{}", rows[0]);
+    assert!(rows[2].contains(",s03,error,"), "{}", rows[2]);
+    // Several inputs without --out, or with --json, are refused.
+    assert_clean_failure(&gait(&["analyze", &d]), "--out DIR");
+    let s1 = data.join("s01.mcap").to_string_lossy().into_owned();
+    let s2 = data.join("s02.imu.csv").to_string_lossy().into_owned();
+    assert_clean_failure(
+        &gait(&["analyze", &s1, &s2, "--json", &single.to_string_lossy()]),
+        "--out DIR",
+    );
+    // Two cores give the same files as one.
+    let out2 = dir.path().join("results2");
+    let run2 = gait(&[
+        "analyze",
+        &s1,
+        &s2,
+        "--axes",
+        "x=up,y=right,z=forward",
+        "--out",
+        &out2.to_string_lossy(),
+        "--jobs",
+        "1",
+    ]);
+    assert!(run2.status.success(), "{}", text(&run2));
+    for name in ["s01.json", "s02.json"] {
+        assert_eq!(
+            std::fs::read(out.join(name)).unwrap(),
+            std::fs::read(out2.join(name)).unwrap()
+        );
+    }
+}

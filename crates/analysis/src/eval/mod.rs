@@ -20,7 +20,7 @@ use anyhow::{Context, bail};
 use gait_model::AxisMap;
 use gait_model::formats::AnalysisFile;
 
-use crate::analyze::{AnalyzeArgs, analyze_file, config};
+use crate::analyze::{AnalysisOptions, Run, analyze_file_with, config};
 
 pub use reference::analysis_from_file;
 pub use score::{Agreement, Detection, Errors, Score, TrialScore};
@@ -121,14 +121,11 @@ fn evaluate_trial(reference: &Path, args: &EvalArgs) -> anyhow::Result<Vec<Trial
         ),
     };
     let axes = (!args.infer_axes).then_some(args.axes);
-    let mut analyze = AnalyzeArgs {
-        input: imu.clone(),
+    let mut analyze = AnalysisOptions {
         axes,
         leg_length,
         height,
         step_factor: gait_parameters::EstimatorParams::default().step_length_factor,
-        json: None,
-        csv: None,
         filter: default_filter(),
     };
     if let Some(k) = args.step_factor {
@@ -144,7 +141,8 @@ fn evaluate_trial(reference: &Path, args: &EvalArgs) -> anyhow::Result<Vec<Trial
                 .with_context(|| format!("{} is not a gait-analysis/1 file", path.display()))?;
             analysis_from_file(&file)
         }
-        None => analyze_file(&imu, axes.as_ref(), None, &config)?,
+        // The trials already run one thread each.
+        None => analyze_file_with(&imu, axes.as_ref(), None, &config, Run::default())?,
     }
     // The references are stamped on the CSV's own t_s.
     .on_input_clock();

@@ -1,4 +1,5 @@
 use super::*;
+use gait_model::EventKind;
 
 /// Sides of the initial contacts of a synthetic walk: a vertical bounce at the step period
 /// (contacts where it rises fastest, t = k·T) and the pelvis's yaw oscillation at the stride
