@@ -27,6 +27,10 @@ pub enum CsvError {
     Malformed { line: u64, reason: String },
     #[error("line {line}: time t_s = {t} is not after the previous sample ({previous})")]
     TimeNotIncreasing { line: u64, t: f64, previous: f64 },
+    #[error("sample {index}: time {t} is not after the previous sample's ({previous})")]
+    SampleTimeNotIncreasing { index: usize, t: f64, previous: f64 },
+    #[error("{0}")]
+    Arrays(String),
     #[error("the file has no samples")]
     Empty,
     #[error("cannot read the CSV: {0}")]
@@ -46,7 +50,7 @@ const GYRO_LIMIT_RADPS: f64 = 2000.0 * std::f64::consts::PI / 180.0;
 /// judged on the median |a| of the first samples (gravity dominates it in any recording of a
 /// worn sensor), the gyroscope as soon as 1 % of the samples lie beyond any gyroscope's range.
 #[derive(Debug, Default)]
-struct UnitCheck {
+pub(crate) struct UnitCheck {
     acc_norms: Vec<f64>,
     mag_norms: Vec<f64>,
     /// Intervals between the first samples' times, and whether any rate is taken
@@ -60,7 +64,15 @@ struct UnitCheck {
 }
 
 impl UnitCheck {
-    fn push(&mut self, s: &CsvSample) -> Result<(), CsvError> {
+    /// `any_rate`: the times are not checked for a body-worn IMU's rate.
+    pub(crate) fn new(any_rate: bool) -> Self {
+        UnitCheck {
+            any_rate,
+            ..UnitCheck::default()
+        }
+    }
+
+    pub(crate) fn push(&mut self, s: &CsvSample) -> Result<(), CsvError> {
         self.samples += 1;
         if s.gyr_radps.iter().any(|w| w.abs() > GYRO_LIMIT_RADPS) {
             self.gyro_over_range += 1;
@@ -88,7 +100,7 @@ impl UnitCheck {
     }
 
     /// Decides on what was read (at the end of a file shorter than the window).
-    fn decide(&mut self) -> Result<(), CsvError> {
+    pub(crate) fn decide(&mut self) -> Result<(), CsvError> {
         if self.decided {
             return Ok(());
         }

@@ -192,6 +192,124 @@ pub fn stream_input(
     Ok(read)
 }
 
+/// IMU samples given as arrays (the Python package's input): the accelerometer (m/s²) and
+/// gyroscope (rad/s), optionally the magnetometer (µT), with times `t` in seconds or a rate `fs`
+/// (sample n at n / fs).
+#[derive(Debug, Clone, Copy)]
+pub struct Arrays<'a> {
+    pub t: Option<&'a [f64]>,
+    pub fs: Option<f64>,
+    pub acc: &'a [[f64; 3]],
+    pub gyr: &'a [[f64; 3]],
+    pub mag: Option<&'a [[f64; 3]]>,
+}
+
+/// [`stream_input`] for [`Arrays`], with an IMU CSV's checks: a sample with a non-finite value
+/// is skipped and counted, times must increase, and the units are checked as a CSV's columns are
+/// (the same messages), so the same samples give the same analysis as `gait analyze` of a CSV.
+pub fn stream_arrays(
+    input: &Arrays,
+    axes: Option<&AxisMap>,
+    mut each: impl FnMut(InputSample),
+) -> anyhow::Result<InputSummary> {
+    use crate::csv::{CsvError, UnitCheck};
+    let n = input.acc.len();
+    if input.gyr.len() != n || input.t.is_some_and(|t| t.len() != n) {
+        return Err(CsvError::Arrays(format!(
+            "acc has {n} samples, gyr {}{}: give as many of each",
+            input.gyr.len(),
+            input
+                .t
+                .map_or(String::new(), |t| format!(", t {}", t.len()))
+        ))
+        .into());
+    }
+    if input.mag.is_some_and(|m| m.len() != n) {
+        return Err(CsvError::Arrays(format!("acc has {n} samples but mag another number")).into());
+    }
+    let fs = match (input.t, input.fs) {
+        (Some(_), Some(_)) => {
+            return Err(
+                CsvError::Arrays("give the times t or the rate fs, not both".into()).into(),
+            );
+        }
+        (None, None) => {
+            return Err(CsvError::Arrays("give the times t (s) or the rate fs (Hz)".into()).into());
+        }
+        (None, Some(fs)) if !(fs.is_finite() && fs > 0.0) => {
+            return Err(
+                CsvError::Arrays(format!("fs {fs}: a rate is a positive number of Hz")).into(),
+            );
+        }
+        (_, fs) => fs,
+    };
+    let map = |v: [f64; 3]| {
+        let v = axes.map_or(v, |a| a.apply(v));
+        Vec3::new(v[0], v[1], v[2])
+    };
+    let mut units = UnitCheck::new(fs.is_some());
+    let mut read = InputSummary {
+        has_mag: input.mag.is_some(),
+        ..InputSummary::default()
+    };
+    let mut previous: Option<f64> = None;
+    let mut origin = fs.map(|_| 0.0);
+    for i in 0..n {
+        let t = match (input.t, fs) {
+            (Some(t), _) => t[i],
+            (None, Some(fs)) => i as f64 / fs,
+            (None, None) => unreachable!("checked above"),
+        };
+        let mag = input
+            .mag
+            .map(|m| m[i])
+            .filter(|m| m.iter().all(|x| x.is_finite()));
+        let (acc, gyr) = (input.acc[i], input.gyr[i]);
+        if !(t.is_finite() && acc.iter().chain(&gyr).all(|x| x.is_finite())) {
+            read.skipped_non_finite += 1;
+            continue;
+        }
+        if let Some(previous) = previous
+            && t <= previous
+        {
+            return Err(CsvError::SampleTimeNotIncreasing {
+                index: i,
+                t,
+                previous,
+            }
+            .into());
+        }
+        previous = Some(t);
+        let sample = crate::CsvSample {
+            t_s: t,
+            acc_mps2: acc,
+            gyr_radps: gyr,
+            mag_ut: mag,
+            ref_q: None,
+            movement: None,
+        };
+        units.push(&sample)?;
+        let origin = *origin.get_or_insert(t);
+        read.samples += 1;
+        each(InputSample {
+            imu: ImuSample {
+                t_s: t - origin,
+                acc: map(acc),
+                gyr: map(gyr),
+                mag: mag.map(map),
+            },
+            reference: None,
+            movement: true,
+        });
+    }
+    units.decide()?;
+    read.time_origin_s = origin.unwrap_or(0.0);
+    if read.samples == 0 {
+        bail!("no samples");
+    }
+    Ok(read)
+}
+
 /// [`stream_input`] with the reading (decompression, decoding, ordering) on a thread of its own,
 /// handing samples over in batches: the caller's analysis and the reading overlap on two cores.
 /// The same samples in the same order as [`stream_input`].

@@ -10,7 +10,8 @@ pub mod recording;
 pub use csv::{CsvError, CsvReader, CsvSample};
 pub use files::{refuse_overwriting_inputs, write_atomically, write_atomically_with};
 pub use input::{
-    Input, InputSample, InputSummary, read_input, stream_input, stream_input_threaded,
+    Arrays, Input, InputSample, InputSummary, read_input, stream_arrays, stream_input,
+    stream_input_threaded,
 };
 pub use recording::{
     Compression, RecordedMessage, Recording, RecordingError, RecordingWriter, Recovered,
