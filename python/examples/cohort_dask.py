@@ -5,8 +5,8 @@ recording, and one table of every session — the distributed engine a cohort st
     python python/examples/cohort_dask.py FOLDER [--scheduler tcp://HOST:8786] [--leg-length 0.95]
 
 Without --scheduler a local cluster (one worker per core) is started. Each task reads its file
-on the worker (recordings with gait_lab.read_recording, IMU CSVs with pandas), so only the
-results travel. A file that cannot be analysed is reported in its row, not lost with the rest.
+on the worker (gait_lab.analyze_file: the same as `gait analyze FILE`), so only the results
+travel. A file that cannot be analysed is reported in its row, not lost with the rest.
 """
 import argparse
 import pathlib
@@ -19,18 +19,7 @@ def analyse(path: str, axes, leg_length: float) -> dict:
 
     p = pathlib.Path(path)
     try:
-        if p.suffix == ".mcap":
-            imu = gait_lab.read_recording(p)
-            topic = next(t for t in imu if t.endswith("/imu/calibrated"))
-            frame = imu[topic]
-            samples = pd.DataFrame({
-                "t_s": pd.to_datetime(frame["header.stamp"]).astype("int64") / 1e9,
-                **{f"acc_{a}_mps2": frame[f"acc_mps2.{a}"] for a in "xyz"},
-                **{f"gyr_{a}_rads": frame[f"gyr_radps.{a}"] for a in "xyz"},
-            }).sort_values("t_s")
-        else:
-            samples = pd.read_csv(p)
-        a = gait_lab.analyze(samples, axes=axes, leg_length=leg_length)
+        a = gait_lab.analyze_file(p, axes=axes, leg_length=leg_length)
         row = a.summary.iloc[0].to_dict()
         row.update(input=p.name, status="ok", error="")
     except Exception as e:  # reported in the table, the cohort goes on
@@ -57,6 +46,8 @@ def main():
     if cluster is not None:
         cluster.close()
     table = pd.DataFrame(rows)
+    first = ["input", "status", "error"]
+    table = table[first + [c for c in table.columns if c not in first]]
     table.to_csv(args.out, index=False)
     ok = (table["status"] == "ok").sum()
     print(f"{ok} of {len(table)} recordings analysed -> {args.out}")

@@ -27,7 +27,7 @@ import pandas as pd
 
 from . import _gait_lab
 
-__all__ = ["analyze", "Analysis", "read_recording", "orientation", "noise", "__version__"]
+__all__ = ["analyze", "analyze_file", "Analysis", "read_recording", "orientation", "noise", "__version__"]
 __version__ = _gait_lab.__version__
 
 _ACC = ["acc_x_mps2", "acc_y_mps2", "acc_z_mps2"]
@@ -160,6 +160,18 @@ def analyze(acc, gyr=None, *, fs: Optional[float] = None, t=None, mag=None,
     return Analysis(json.loads(text))
 
 
+def analyze_file(path, *, fs: Optional[float] = None, axes: Optional[str] = None,
+                 leg_length: Optional[float] = None, height: Optional[float] = None,
+                 step_factor: Optional[float] = None, algorithm: str = "basic-vqf",
+                 use_mag: bool = False, published: bool = False) -> Analysis:
+    """``gait analyze FILE`` (a recording or an IMU CSV), in memory: exactly what
+    ``gait analyze FILE --json`` writes."""
+    text = _gait_lab.analyze_file_json(str(path), fs=fs, axes=axes, leg_length=leg_length,
+                                       height=height, step_factor=step_factor,
+                                       algorithm=algorithm, use_mag=use_mag, published=published)
+    return Analysis(json.loads(text))
+
+
 def orientation(acc, gyr=None, *, fs: Optional[float] = None, t=None, mag=None,
                 axes: Optional[str] = None, algorithm: str = "basic-vqf", use_mag: bool = False,
                 published: bool = False) -> pd.DataFrame:
@@ -183,7 +195,7 @@ def noise(values, fs: float, *, taus: str = "decade"):
 
 def read_recording(path) -> Dict[str, pd.DataFrame]:
     """Every topic of an MCAP recording as a DataFrame, decoded with the schemas in the file;
-    nested fields become dotted columns (``acc_mps2.x``), with ``log_time_ns`` and
-    ``publish_time_ns``."""
+    nested fields become dotted columns (``acc_mps2.x``), with ``log_time_ns``,
+    ``publish_time_ns`` and ``stamp_s`` (the measurement time, Unix seconds)."""
     topics = json.loads(_gait_lab.recording_json(str(path)))
     return {topic: pd.json_normalize(messages) for topic, messages in topics.items()}

@@ -273,15 +273,69 @@ fn read_recording(path: &Path) -> anyhow::Result<String> {
         if let serde_json::Value::Object(map) = &mut value {
             map.insert("log_time_ns".into(), m.log_time.into());
             map.insert("publish_time_ns".into(), m.publish_time.into());
+            // The measurement time in Unix seconds (the JSON mapping writes a Timestamp as text).
+            if let Some(stamp) = stamp_s(&decoded) {
+                map.insert("stamp_s".into(), stamp.into());
+            }
         }
         topics.entry(m.topic).or_default().push(value);
     }
     Ok(serde_json::to_string(&topics)?)
 }
 
+/// `header.stamp` of a decoded message, in Unix seconds.
+fn stamp_s(m: &prost_reflect::DynamicMessage) -> Option<f64> {
+    let header = m.get_field_by_name("header")?;
+    let stamp = header.as_message()?.get_field_by_name("stamp")?;
+    let stamp = stamp.as_message()?;
+    let seconds = stamp.get_field_by_name("seconds")?.as_i64()?;
+    let nanos = stamp.get_field_by_name("nanos")?.as_i32()?;
+    Some(seconds as f64 + f64::from(nanos) * 1e-9)
+}
+
+/// `gait analyze FILE` (a recording or an IMU CSV) in memory: the `gait-analysis/1` document as
+/// JSON, exactly what `gait analyze FILE --json` writes.
+#[pyfunction]
+#[pyo3(signature = (path, *, fs=None, axes=None, leg_length=None, height=None,
+    step_factor=None, algorithm="basic-vqf", use_mag=false, published=false))]
+#[allow(clippy::too_many_arguments)]
+fn analyze_file_json(
+    py: Python<'_>,
+    path: PathBuf,
+    fs: Option<f64>,
+    axes: Option<&str>,
+    leg_length: Option<f64>,
+    height: Option<f64>,
+    step_factor: Option<f64>,
+    algorithm: &str,
+    use_mag: bool,
+    published: bool,
+) -> PyResult<String> {
+    let axes = parse_axes(axes)?;
+    let options = AnalysisOptions {
+        axes,
+        leg_length,
+        height,
+        step_factor: step_factor
+            .unwrap_or(gait_parameters::EstimatorParams::default().step_length_factor),
+        filter: filter(algorithm, use_mag, published, fs)?,
+    };
+    let config = config(&options).map_err(error)?;
+    py.detach(|| {
+        let run = gait_analysis::analyze::Run::default();
+        let analysis =
+            gait_analysis::analyze::analyze_file_with(&path, axes.as_ref(), fs, &config, run)?;
+        Ok(serde_json::to_string(&analysis_file(
+            &analysis, &path, &config,
+        ))?)
+    })
+    .map_err(|e: anyhow::Error| error(e))
+}
+
 #[pymodule]
 fn _gait_lab(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(analyze_json, m)?)?;
+    m.add_function(wrap_pyfunction!(analyze_file_json, m)?)?;
     m.add_function(wrap_pyfunction!(orientation_bytes, m)?)?;
     m.add_function(wrap_pyfunction!(allan_json, m)?)?;
     m.add_function(wrap_pyfunction!(recording_json, m)?)?;

@@ -42,6 +42,13 @@ def test_analyze_equals_the_command_line(tmp_path):
     assert set(a.pelvis_cycles["angle"]) == {"obliquity", "tilt", "rotation"}
 
 
+def test_analyze_file_is_gait_analyze_file(tmp_path):
+    out = tmp_path / "cli.json"
+    gait("analyze", WALK_MCAP, "--axes", AXES, "--leg-length", "0.964", "--json", out)
+    a = gait_lab.analyze_file(WALK_MCAP, axes=AXES, leg_length=0.964)
+    assert a.document == json.loads(out.read_text())
+
+
 def test_arrays_and_a_rate_give_the_same_analysis():
     df = pd.read_csv(WALK_CSV)
     from_frame = gait_lab.analyze(df, axes=AXES, leg_length=0.964)
@@ -67,7 +74,8 @@ def test_read_recording_decodes_every_message():
     topics = gait_lab.read_recording(WALK_MCAP)
     imu = topics["gait/lb01/imu/calibrated"]
     assert len(imu) == 1246
-    assert {"acc_mps2.z", "gyr_radps.x", "header.stamp", "log_time_ns"} <= set(imu.columns)
+    assert {"acc_mps2.z", "gyr_radps.x", "stamp_s", "log_time_ns"} <= set(imu.columns)
+    assert (imu["stamp_s"].diff().dropna() > 0).all()
     assert abs(imu["acc_mps2.z"].median() - 9.81) < 0.5
 
 
