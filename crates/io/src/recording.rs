@@ -371,8 +371,11 @@ impl Recording {
                 .with_validate_chunk_crcs(true)
                 .with_record_length_limit(RECORD_LENGTH_LIMIT),
         );
-        let bytes = self.bytes();
-        let mut pos = 0;
+        // Read from the file, not the map: a day's recording is not kept resident.
+        let mut file = File::open(&self.path).map_err(|error| RecordingError::Io {
+            path: self.path.clone(),
+            error,
+        })?;
         let mut schemas: HashMap<u16, String> = HashMap::new();
         // Channel id → (topic, schema name).
         let mut channels: HashMap<u16, (String, String)> = HashMap::new();
@@ -380,10 +383,13 @@ impl Recording {
         while let Some(event) = reader.next_event() {
             match event.map_err(|e| self.err(e))? {
                 LinearReadEvent::ReadRequest(need) => {
-                    let n = need.min(bytes.len() - pos);
-                    reader.insert(n).copy_from_slice(&bytes[pos..pos + n]);
+                    let n = std::io::Read::read(&mut file, reader.insert(need)).map_err(
+                        |error| RecordingError::Io {
+                            path: self.path.clone(),
+                            error,
+                        },
+                    )?;
                     reader.notify_read(n);
-                    pos += n;
                 }
                 LinearReadEvent::Record { opcode, data } => match opcode {
                     op::MESSAGE => {
