@@ -383,12 +383,13 @@ impl Recording {
         while let Some(event) = reader.next_event() {
             match event.map_err(|e| self.err(e))? {
                 LinearReadEvent::ReadRequest(need) => {
-                    let n = std::io::Read::read(&mut file, reader.insert(need)).map_err(
-                        |error| RecordingError::Io {
-                            path: self.path.clone(),
-                            error,
-                        },
-                    )?;
+                    let n =
+                        std::io::Read::read(&mut file, reader.insert(need)).map_err(|error| {
+                            RecordingError::Io {
+                                path: self.path.clone(),
+                                error,
+                            }
+                        })?;
                     reader.notify_read(n);
                 }
                 LinearReadEvent::Record { opcode, data } => match opcode {
