@@ -1,8 +1,10 @@
-"""A third-party Foxglove WebSocket client (Python `websockets`, the subprotocol foxglove.sdk.v1 that the Foxglove SDK serves: the Foxglove WebSocket protocol):
-connects, subscribes to every advertised channel, decodes each message with the protobuf schema
-the server advertised, and prints per-topic counts as JSON.
+"""A third-party Foxglove WebSocket client (Python `websockets`): connects with the given
+subprotocol (foxglove.sdk.v1, as the Foxglove SDK names the protocol, or foxglove.websocket.v1,
+as @foxglove/ws-protocol, older Foxglove Studio and Lichtblick do), subscribes to every
+advertised channel, decodes each message with the protobuf schema the server advertised, and
+prints per-topic counts (and the subprotocol the server chose) as JSON.
 
-  python foxglove_client.py ws://127.0.0.1:8765 SECONDS
+  python foxglove_client.py ws://127.0.0.1:8765 SECONDS [SUBPROTOCOL]
 """
 import asyncio, base64, json, struct, sys, time
 
@@ -10,10 +12,11 @@ import websockets
 from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
 
 
-async def main(url, seconds):
-    out = {"advertised": {}, "decoded": {}, "failed": {}, "server": None}
+async def main(url, seconds, protocol):
+    out = {"advertised": {}, "decoded": {}, "failed": {}, "server": None, "subprotocol": None}
     classes, topics = {}, {}
-    async with websockets.connect(url, subprotocols=["foxglove.sdk.v1"], max_size=None) as ws:
+    async with websockets.connect(url, subprotocols=[protocol], max_size=None) as ws:
+        out["subprotocol"] = ws.subprotocol
         deadline = time.monotonic() + seconds
         next_sub = 1
         while time.monotonic() < deadline:
@@ -53,4 +56,4 @@ async def main(url, seconds):
     print(json.dumps(out))
 
 
-asyncio.run(main(sys.argv[1], float(sys.argv[2])))
+asyncio.run(main(sys.argv[1], float(sys.argv[2]), sys.argv[3] if len(sys.argv) > 3 else "foxglove.sdk.v1"))

@@ -2,6 +2,8 @@
 //! over the Foxglove WebSocket protocol with the Foxglove SDK, one channel per key, with the
 //! message's own protobuf schema, so Foxglove's panels (plots, 3D with `tf`, raw messages) show
 //! the session live. Listens on 127.0.0.1 only unless `--host` says otherwise (patient data).
+pub mod subprotocols;
+
 use std::collections::HashMap;
 use std::sync::Arc;
 use std::sync::atomic::Ordering;
@@ -62,11 +64,9 @@ pub async fn run(args: FoxgloveBridgeArgs) -> anyhow::Result<()> {
     }
     let node = Node::open(&args.name, &args.device, &args.bus).await?;
     let ctx = foxglove::Context::new();
-    let server = foxglove::WebSocketServer::new()
-        .name("gait-lab")
-        .bind(args.host.clone(), args.port)
-        .context(&ctx)
-        .start()
+    // The SDK's server on a loopback port of its own; the public port is the front that takes
+    // every name of the protocol (see `subprotocols`).
+    let listener = tokio::net::TcpListener::bind((args.host.as_str(), args.port))
         .await
         .with_context(|| {
             format!(
@@ -74,12 +74,20 @@ pub async fn run(args: FoxgloveBridgeArgs) -> anyhow::Result<()> {
                 args.host, args.port
             )
         })?;
+    let public = listener.local_addr()?;
+    let server = foxglove::WebSocketServer::new()
+        .name("gait-lab")
+        .bind("127.0.0.1", 0)
+        .context(&ctx)
+        .start()
+        .await
+        .context("cannot start the Foxglove server on a loopback port")?;
+    let sdk = std::net::SocketAddr::from(([127, 0, 0, 1], server.port()));
+    let front = tokio::spawn(subprotocols::front(listener, sdk));
     tracing::info!(
-        "Foxglove WebSocket server on ws://{}:{} (open it in Foxglove: Open connection → Foxglove WebSocket)",
-        args.host,
-        server.port()
+        "Foxglove WebSocket server on ws://{public} (open it in Foxglove: Open connection → Foxglove WebSocket; subprotocols foxglove.sdk.v1 and foxglove.websocket.v1)"
     );
-    println!("foxglove: ws://{}:{}", args.host, server.port());
+    println!("foxglove: ws://{public}");
     let _status = node.start_status().await?;
     let (tx, mut rx) = tokio::sync::mpsc::channel::<zenoh::sample::Sample>(16 * 1024);
     let mut subscribers = Vec::new();
@@ -142,6 +150,7 @@ pub async fn run(args: FoxgloveBridgeArgs) -> anyhow::Result<()> {
     for s in subscribers {
         s.abort();
     }
+    front.abort();
     server.stop().wait().await;
     let _ = node.close().await;
     Ok(())

@@ -25,35 +25,65 @@ fn a_websocket_client_receives_the_bus_and_decodes_it() {
     );
     let launcher = start_launch(&launch);
     std::thread::sleep(Duration::from_secs(3));
-    let client = Command::new(&python)
-        .arg(repo().join("tests/e2e/foxglove_client.py"))
-        .arg(format!("ws://127.0.0.1:{ws_port}"))
-        .arg("5")
+    // The SDK's name of the protocol, and its earlier one (@foxglove/ws-protocol's client,
+    // older Foxglove Studio, Lichtblick up to 1.21).
+    let clients: Vec<_> = ["foxglove.sdk.v1", "foxglove.websocket.v1"]
+        .into_iter()
+        .map(|protocol| {
+            let out = Command::new(&python)
+                .arg(repo().join("tests/e2e/foxglove_client.py"))
+                .arg(format!("ws://127.0.0.1:{ws_port}"))
+                .arg("5")
+                .arg(protocol)
+                .output()
+                .expect("running the client");
+            (protocol, out)
+        })
+        .collect();
+    // A client asking for another protocol is refused, with the reason.
+    let refused = Command::new(&python)
+        .arg("-c")
+        .arg(format!(
+            "import asyncio, websockets\nasync def main():\n  try:\n    await websockets.connect('ws://127.0.0.1:{ws_port}', subprotocols=['ros2.bridge'])\n  except Exception as e:\n    print(type(e).__name__, getattr(getattr(e, 'response', None), 'body', b'').decode())\nasyncio.run(main())"
+        ))
         .output()
-        .expect("running the client");
+        .expect("running the refused client");
     let launch_output = stop_launch(launcher);
-    assert!(
-        client.status.success(),
-        "client: {}\nlaunch: {}",
-        text(&client),
-        text(&launch_output)
-    );
-    let report: serde_json::Value = serde_json::from_slice(&client.stdout).unwrap();
-    eprintln!("{report}");
-    assert_eq!(report["server"], "gait-lab");
-    for (topic, schema) in [
-        ("gait/lb01/imu/calibrated", "gait.v1.ImuCalibrated"),
-        ("gait/lb01/orientation", "gait.v1.Orientation"),
-        ("gait/lb01/tf", "foxglove.FrameTransform"),
-    ] {
-        assert_eq!(report["advertised"][topic], schema, "{topic} advertised");
+    for (protocol, client) in clients {
         assert!(
-            report["decoded"][topic].as_u64().unwrap_or(0) >= 100,
-            "{topic}: {report}"
+            client.status.success(),
+            "client {protocol}: {}\nlaunch: {}",
+            text(&client),
+            text(&launch_output)
+        );
+        let report: serde_json::Value = serde_json::from_slice(&client.stdout).unwrap();
+        eprintln!("{protocol}: {report}");
+        assert_eq!(report["server"], "gait-lab");
+        assert_eq!(report["subprotocol"], protocol);
+        for (topic, schema) in [
+            ("gait/lb01/imu/calibrated", "gait.v1.ImuCalibrated"),
+            ("gait/lb01/orientation", "gait.v1.Orientation"),
+            ("gait/lb01/tf", "foxglove.FrameTransform"),
+        ] {
+            assert_eq!(report["advertised"][topic], schema, "{topic} advertised");
+            assert!(
+                report["decoded"][topic].as_u64().unwrap_or(0) >= 100,
+                "{topic}: {report}"
+            );
+        }
+        assert!(
+            report["failed"].as_object().unwrap().is_empty(),
+            "undecodable messages: {report}"
         );
     }
+    let refused = text(&refused);
     assert!(
-        report["failed"].as_object().unwrap().is_empty(),
-        "undecodable messages: {report}"
+        refused.contains("ros2.bridge") && refused.contains("foxglove.websocket.v1"),
+        "{refused}"
+    );
+    assert!(
+        text(&launch_output).contains("refused a WebSocket handshake"),
+        "the refusal is logged: {}",
+        text(&launch_output)
     );
 }
