@@ -103,3 +103,31 @@ def test_noise_of_white_noise():
     # White noise of σ per sample at fs: random walk σ / √fs at τ = 1 s.
     assert abs(terms["random_walk"] / (sigma / np.sqrt(fs)) - 1) < 0.1
     assert (curve["tau_s"] > 0).all()
+
+
+def test_the_tables_load_in_pandas_with_every_field_of_the_json(tmp_path):
+    tables, out = tmp_path / "tables", tmp_path / "a.json"
+    gait("analyze", WALK_CSV, "--axes", AXES, "--leg-length", "0.964", "--json", out, "--csv", tables)
+    doc = json.loads(out.read_text())
+    text_columns = {"type", "side", "status", "angle"}
+    for name, key in [("events", "events"), ("steps", "steps"), ("strides", "strides"),
+                      ("bouts", "bouts"), ("turns", "turns"), ("pelvis_cycles", None)]:
+        frame = pd.read_csv(tables / f"{name}.csv")
+        for column, dtype in frame.dtypes.items():
+            if column not in text_columns and len(frame):
+                assert dtype.kind in "iufb", f"{name}.csv {column}: {dtype}"
+        if key is None:
+            continue
+        assert len(frame) >= len(doc[key])
+        for field in (doc[key][0] if doc[key] else {}):
+            flat = field if field != "index" else ("bout" if key == "bouts" else "turn")
+            if field == "pelvis_cycle":
+                continue
+            stats = [f"{field}_{s}" for s in ("mean", "sd", "n")]
+            assert flat in frame.columns or all(s in frame.columns for s in stats), f"{name}.csv lacks {field}"
+    # One key name for the bout in every table.
+    for name in ["events", "steps", "strides", "bouts", "pelvis_cycles"]:
+        assert "bout" in pd.read_csv(tables / f"{name}.csv").columns
+    # Values rounded to what the sensor resolves (no 0.9199999999999999).
+    raw = (tables / "strides.csv").read_text()
+    assert all(len(x.split(".")[1]) <= 4 for x in raw.replace("\n", ",").split(",") if "." in x)

@@ -6,10 +6,7 @@ use std::path::{Path, PathBuf};
 use crate::orientation::FilterArgs;
 use anyhow::{Context, bail};
 use gait_events::{DetectorParams, EventKind, Side};
-use gait_io::{
-    refuse_overwriting_inputs, stream_input, stream_input_threaded, write_atomically,
-    write_atomically_with,
-};
+use gait_io::{refuse_overwriting_inputs, stream_input, stream_input_threaded, write_atomically};
 use gait_model::AxisMap;
 use gait_model::formats::AnalysisFile;
 use gait_parameters::EstimatorParams;
@@ -26,7 +23,7 @@ pub struct AnalyzeArgs {
     /// Write the whole analysis as JSON (one input)
     #[arg(long)]
     pub json: Option<PathBuf>,
-    /// Write events.csv, steps.csv, strides.csv, bouts.csv into this folder (one input)
+    /// Write events.csv, steps.csv, strides.csv, bouts.csv, turns.csv and pelvis_cycles.csv into this folder (one input)
     #[arg(long)]
     pub csv: Option<PathBuf>,
     /// Several inputs: write NAME.json of each and sessions.csv (one row per input) into this folder
@@ -178,13 +175,6 @@ fn side(s: Side) -> &'static str {
         Side::Left => "left",
         Side::Right => "right",
         Side::Unknown => "unknown",
-    }
-}
-
-fn kind(k: EventKind) -> &'static str {
-    match k {
-        EventKind::InitialContact => "initial_contact",
-        EventKind::FinalContact => "final_contact",
     }
 }
 
@@ -417,30 +407,34 @@ fn write_csv(path: &Path, header: &[&str], rows: Vec<Vec<String>>) -> anyhow::Re
     write_atomically(path, &bytes)
 }
 
-pub fn write_tables(a: &Analysis, dir: &Path) -> anyhow::Result<()> {
+/// Writes the analysis's tables into `dir`: every table of the JSON (events, steps, strides,
+/// bouts with every field, turns) and the pelvis curves, one row per record, the bout's key
+/// `bout` in each; a run of contacts that made no bout is a row of `bouts.csv` with its reason
+/// in `status`. Values are rounded to what the sensor resolves: 1 ms, 1 mm, 0.01°.
+pub fn write_tables(a: &Analysis, config: &AnalysisConfig, dir: &Path) -> anyhow::Result<()> {
+    use gait_model::formats::analysis::{EventType, Maybe, StatRecord};
     std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
-    let bouts: BTreeSet<u64> = a.bouts.iter().map(|b| b.index).collect();
-    let o = |v: Option<f64>| v.map_or(String::new(), |x| format!("{x:.4}"));
-    let f = |v: f64| {
-        if v.is_finite() {
-            format!("{v:.4}")
-        } else {
-            String::new()
-        }
-    };
+    // The file's records: the same fields as the JSON.
+    let file = analysis_file(a, Path::new(""), config);
+    let n = |v: Maybe, decimals: usize| v.map_or(String::new(), |x| format!("{x:.decimals$}"));
+    let t = |v: f64| format!("{v:.3}");
+    let side = |s: Side| side(s).to_owned();
     write_csv(
         &dir.join(TABLES[0]),
-        &["t_s", "type", "side", "side_confidence", "bout"],
-        a.events
+        &["bout", "t_s", "type", "side", "side_confidence"],
+        file.events
             .iter()
-            .filter(|e| bouts.contains(&e.bout))
             .map(|e| {
                 vec![
-                    f(e.t_s),
-                    kind(e.kind).into(),
-                    side(e.side).into(),
-                    f(e.side_confidence),
                     e.bout.to_string(),
+                    t(e.t_s),
+                    match e.kind {
+                        EventType::InitialContact => "initial_contact",
+                        EventType::FinalContact => "final_contact",
+                    }
+                    .to_owned(),
+                    side(e.side),
+                    n(e.side_confidence, 3),
                 ]
             })
             .collect(),
@@ -448,26 +442,29 @@ pub fn write_tables(a: &Analysis, dir: &Path) -> anyhow::Result<()> {
     write_csv(
         &dir.join(TABLES[1]),
         &[
+            "bout",
             "start_s",
             "end_s",
             "side",
             "duration_s",
             "length_m",
             "pelvis_excursion_m",
-            "bout",
+            "heading_change_deg",
+            "in_turn",
         ],
-        a.steps
+        file.steps
             .iter()
-            .filter(|s| bouts.contains(&s.bout))
             .map(|s| {
                 vec![
-                    f(s.start_s),
-                    f(s.end_s),
-                    side(s.side).into(),
-                    f(s.duration_s),
-                    f(s.length_m),
-                    f(s.excursion_m),
                     s.bout.to_string(),
+                    t(s.start_s),
+                    t(s.end_s),
+                    side(s.side),
+                    t(s.duration_s),
+                    n(s.length_m, 3),
+                    n(s.pelvis_excursion_m, 4),
+                    n(s.heading_change_deg, 2),
+                    s.in_turn.to_string(),
                 ]
             })
             .collect(),
@@ -475,6 +472,7 @@ pub fn write_tables(a: &Analysis, dir: &Path) -> anyhow::Result<()> {
     write_csv(
         &dir.join(TABLES[2]),
         &[
+            "bout",
             "start_s",
             "end_s",
             "side",
@@ -484,60 +482,174 @@ pub fn write_tables(a: &Analysis, dir: &Path) -> anyhow::Result<()> {
             "stance_s",
             "swing_s",
             "double_support_s",
-            "bout",
         ],
-        a.strides
+        file.strides
             .iter()
-            .filter(|s| bouts.contains(&s.bout))
             .map(|s| {
                 vec![
-                    f(s.start_s),
-                    f(s.end_s),
-                    side(s.side).into(),
-                    f(s.length_m),
-                    f(s.duration_s),
-                    f(s.speed_mps),
-                    o(s.stance_s),
-                    o(s.swing_s),
-                    o(s.double_support_s),
                     s.bout.to_string(),
+                    t(s.start_s),
+                    t(s.end_s),
+                    side(s.side),
+                    n(s.length_m, 3),
+                    t(s.duration_s),
+                    n(s.speed_mps, 3),
+                    n(s.stance_s, 3),
+                    n(s.swing_s, 3),
+                    n(s.double_support_s, 3),
                 ]
             })
             .collect(),
     )?;
+    let stat_names = [
+        "step_length_m",
+        "step_time_s",
+        "stride_time_s",
+        "stance_s",
+        "swing_s",
+        "stance_percent",
+        "double_support_s",
+    ];
+    let mut header: Vec<String> = [
+        "bout",
+        "status",
+        "start_s",
+        "end_s",
+        "n_steps",
+        "n_strides",
+        "cadence_steps_per_min",
+        "walking_speed_mps",
+        "stride_length_m",
+        "stride_length_sd_m",
+        "step_time_cv_percent",
+        "step_time_asymmetry_percent",
+        "step_length_asymmetry_percent",
+        "turns",
+    ]
+    .map(str::to_owned)
+    .to_vec();
+    for name in stat_names {
+        for part in ["mean", "sd", "n"] {
+            header.push(format!("{name}_{part}"));
+        }
+    }
+    let stat =
+        |s: &StatRecord, decimals: usize| [n(s.mean, decimals), n(s.sd, decimals), s.n.to_string()];
+    let mut rows: Vec<(u64, Vec<String>)> = file
+        .bouts
+        .iter()
+        .map(|b| {
+            let mut row = vec![
+                b.index.to_string(),
+                "walking".to_owned(),
+                t(b.start_s),
+                t(b.end_s),
+                b.n_steps.to_string(),
+                b.n_strides.to_string(),
+                n(b.cadence_steps_per_min, 2),
+                n(b.walking_speed_mps, 3),
+                n(b.stride_length_m, 3),
+                n(b.stride_length_sd_m, 3),
+                n(b.step_time_cv_percent, 2),
+                n(b.step_time_asymmetry_percent, 2),
+                n(b.step_length_asymmetry_percent, 2),
+                b.turns.to_string(),
+            ];
+            for (s, decimals) in [
+                (&b.step_length_m, 3),
+                (&b.step_time_s, 3),
+                (&b.stride_time_s, 3),
+                (&b.stance_s, 3),
+                (&b.swing_s, 3),
+                (&b.stance_percent, 2),
+                (&b.double_support_s, 3),
+            ] {
+                row.extend(stat(s, decimals));
+            }
+            (b.index, row)
+        })
+        .collect();
+    // The runs of contacts that made no bout, in their place: no bout index is missing unsaid.
+    for l in &a.left_out {
+        let mut row = vec![
+            l.index.to_string(),
+            format!("left out: {}", left_out_reason(l.reason)),
+            t(l.start_s),
+            t(l.end_s),
+            l.n_steps.to_string(),
+        ];
+        row.resize(header.len(), String::new());
+        rows.push((l.index, row));
+    }
+    rows.sort_by_key(|(index, _)| *index);
+    let header: Vec<&str> = header.iter().map(String::as_str).collect();
     write_csv(
         &dir.join(TABLES[3]),
-        &[
-            "index",
-            "start_s",
-            "end_s",
-            "n_steps",
-            "cadence_steps_per_min",
-            "walking_speed_mps",
-            "stride_length_m",
-            "step_time_cv_percent",
-        ],
-        a.bouts
+        &header,
+        rows.into_iter().map(|(_, r)| r).collect(),
+    )?;
+    write_csv(
+        &dir.join(TABLES[4]),
+        &["turn", "start_s", "end_s", "angle_deg", "peak_rate_dps"],
+        file.turns
             .iter()
-            .map(|b| {
+            .map(|u| {
                 vec![
-                    b.index.to_string(),
-                    f(b.start_s),
-                    f(b.end_s),
-                    b.n_steps.to_string(),
-                    f(b.cadence_steps_per_min),
-                    f(b.walking_speed_mps),
-                    f(b.stride_length_m.mean),
-                    f(b.step_time_cv_percent),
+                    u.index.to_string(),
+                    t(u.start_s),
+                    t(u.end_s),
+                    format!("{:.2}", u.angle_deg),
+                    format!("{:.2}", u.peak_rate_dps),
                 ]
             })
             .collect(),
+    )?;
+    let mut curves = Vec::new();
+    for b in &file.bouts {
+        for c in &b.pelvis_cycle {
+            for (percent, (mean, sd)) in c.mean_deg.iter().zip(&c.sd_deg).enumerate() {
+                curves.push(vec![
+                    b.index.to_string(),
+                    c.angle.clone(),
+                    side(c.side),
+                    c.cycles.to_string(),
+                    percent.to_string(),
+                    n(*mean, 2),
+                    n(*sd, 2),
+                ]);
+            }
+        }
+    }
+    write_csv(
+        &dir.join(TABLES[5]),
+        &[
+            "bout", "angle", "side", "cycles", "percent", "mean_deg", "sd_deg",
+        ],
+        curves,
     )?;
     Ok(())
 }
 
+/// A left-out bout's reason in words.
+pub fn left_out_reason(reason: gait_model::LeftOutReason) -> &'static str {
+    match reason {
+        gait_model::LeftOutReason::TooFewSteps => "too few steps",
+        gait_model::LeftOutReason::UnsteadyPosture => "the sensor kept tilting (handled, not worn)",
+        gait_model::LeftOutReason::ImplausibleExcursion => {
+            "the pelvis rose more than a walking step can"
+        }
+    }
+}
+
 /// The tables `--csv DIR` writes.
-pub const TABLES: [&str; 4] = ["events.csv", "steps.csv", "strides.csv", "bouts.csv"];
+pub const TABLES: [&str; 6] = [
+    "events.csv",
+    "steps.csv",
+    "strides.csv",
+    "bouts.csv",
+    "turns.csv",
+    "pelvis_cycles.csv",
+];
 
 pub fn run(args: &AnalyzeArgs) -> anyhow::Result<String> {
     let config = config(&args.options)?;
@@ -554,6 +666,11 @@ pub fn run(args: &AnalyzeArgs) -> anyhow::Result<String> {
             return crate::cohort::run(args, &config, out);
         }
     };
+    if args.csv.as_deref().is_some_and(gait_io::is_stdio) {
+        bail!(
+            "--csv writes six tables into a folder; give the folder (or --json - for standard output)"
+        );
+    }
     let outputs = args.json.iter().cloned().chain(
         args.csv
             .iter()
@@ -565,10 +682,10 @@ pub fn run(args: &AnalyzeArgs) -> anyhow::Result<String> {
     let options = &args.options;
     let analysis = analyze_file(single, options.axes.as_ref(), options.filter.fs, &config)?;
     if let Some(path) = &args.json {
-        write_atomically_with(path, |out| write_json(&analysis, single, &config, out))?;
+        gait_io::write_output(path, |out| write_json(&analysis, single, &config, out))?;
     }
     if let Some(dir) = &args.csv {
-        write_tables(&analysis, dir)?;
+        write_tables(&analysis, &config, dir)?;
     }
     let mut out = table(&analysis);
     let c = analysis.detector;

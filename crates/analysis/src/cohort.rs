@@ -182,7 +182,7 @@ fn one(
         Ok(serde_json::to_writer_pretty(w, &document)?)
     })?;
     if args.tables {
-        write_tables(&analysis, &out.join(name))?;
+        write_tables(&analysis, config, &out.join(name))?;
     }
     Ok((analysis.duration_s, document.summary))
 }

@@ -148,7 +148,7 @@ pub fn run(args: &OrientationArgs) -> anyhow::Result<String> {
         use std::fmt::Write as _;
         let _ = writeln!(text, "{},{},{},{},{}", e.t_s, e.q.w, e.q.i, e.q.j, e.q.k);
     }
-    write_atomically(&args.csv, text.as_bytes())?;
+    gait_io::write_output(&args.csv, |w| Ok(w.write_all(text.as_bytes())?))?;
     Ok(format!(
         "{} samples -> {} ({}{}{}; {} non-finite rows skipped)",
         estimates.len(),

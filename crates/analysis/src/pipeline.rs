@@ -27,6 +27,8 @@ pub struct Analysis {
     pub steps: Vec<Step>,
     pub strides: Vec<Stride>,
     pub bouts: Vec<Bout>,
+    /// Runs of contacts that make no walking bout, and why.
+    pub left_out: Vec<gait_model::LeftOutBout>,
     /// (t_s, vertical acceleration) of every sample, when asked for (the report's plot).
     #[serde(skip)]
     pub trace: Vec<[f64; 2]>,
@@ -79,6 +81,9 @@ impl Analysis {
             (s.start_s, s.end_s) = (s.start_s + o, s.end_s + o);
         }
         for b in &mut self.bouts {
+            (b.start_s, b.end_s) = (b.start_s + o, b.end_s + o);
+        }
+        for b in &mut self.left_out {
             (b.start_s, b.end_s) = (b.start_s + o, b.end_s + o);
         }
         for p in &mut self.trace {
@@ -191,6 +196,7 @@ impl Pipeline {
                 Output::Step(s) => self.analysis.steps.push(s),
                 Output::Stride(s) => self.analysis.strides.push(s),
                 Output::Bout(b) => self.analysis.bouts.push(b),
+                Output::LeftOut(b) => self.analysis.left_out.push(b),
             }
         }
     }

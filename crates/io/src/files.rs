@@ -34,9 +34,33 @@ pub fn write_atomically_with(
     written
 }
 
+/// Whether `path` is `-`: standard input (an input) or standard output (an output).
+pub fn is_stdio(path: &Path) -> bool {
+    path.as_os_str() == "-"
+}
+
+/// Writes an output: to standard output for `-` (a pipe), else through
+/// [`write_atomically_with`].
+pub fn write_output(
+    path: &Path,
+    write: impl FnOnce(&mut dyn Write) -> anyhow::Result<()>,
+) -> anyhow::Result<()> {
+    if is_stdio(path) {
+        let stdout = std::io::stdout();
+        let mut out = std::io::BufWriter::new(stdout.lock());
+        write(&mut out)?;
+        out.flush().context("cannot write to standard output")?;
+        return Ok(());
+    }
+    write_atomically_with(path, write)
+}
+
 /// Refuses an output that is one of the command's inputs (the same file under any name or link),
 /// so no command can replace what it reads.
 pub fn refuse_overwriting_inputs(output: &Path, inputs: &[&Path]) -> anyhow::Result<()> {
+    if is_stdio(output) {
+        return Ok(());
+    }
     for input in inputs {
         if same_file::is_same_file(output, input).unwrap_or(false) {
             anyhow::bail!(

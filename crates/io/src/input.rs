@@ -157,9 +157,15 @@ pub fn stream_input(
         }
         return Ok(read);
     }
-    let file =
-        std::fs::File::open(path).with_context(|| format!("cannot open {}", path.display()))?;
-    let buffered = std::io::BufReader::with_capacity(1 << 20, file);
+    // `-`: an IMU CSV on standard input.
+    let source: Box<dyn std::io::Read> = if crate::files::is_stdio(path) {
+        Box::new(std::io::stdin().lock())
+    } else {
+        Box::new(
+            std::fs::File::open(path).with_context(|| format!("cannot open {}", path.display()))?,
+        )
+    };
+    let buffered = std::io::BufReader::with_capacity(1 << 20, source);
     let mut reader = match fs {
         Some(fs) => crate::CsvReader::numbered(buffered, fs),
         None => crate::CsvReader::new(buffered),

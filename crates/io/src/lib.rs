@@ -8,7 +8,9 @@ pub mod input;
 pub mod recording;
 
 pub use csv::{CsvError, CsvReader, CsvSample};
-pub use files::{refuse_overwriting_inputs, write_atomically, write_atomically_with};
+pub use files::{
+    is_stdio, refuse_overwriting_inputs, write_atomically, write_atomically_with, write_output,
+};
 pub use input::{
     Arrays, Input, InputSample, InputSummary, read_input, stream_arrays, stream_input,
     stream_input_threaded,

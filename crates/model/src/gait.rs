@@ -144,3 +144,25 @@ pub struct Bout {
     pub step_length_asymmetry_percent: f64,
     pub pelvis: Vec<Curve>,
 }
+
+/// Why a run of contacts makes no reported walking bout.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LeftOutReason {
+    /// Fewer steps than a bout needs.
+    TooFewSteps,
+    /// The sensor kept tilting: handled, not worn while walking.
+    UnsteadyPosture,
+    /// The pelvis rose more than a walking step can.
+    ImplausibleExcursion,
+}
+
+/// A run of contacts the parameter estimator did not report as a walking bout, and why.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct LeftOutBout {
+    pub index: u64,
+    pub start_s: f64,
+    pub end_s: f64,
+    pub n_steps: usize,
+    pub reason: LeftOutReason,
+}

@@ -16,6 +16,8 @@ pub mod operator;
 pub mod quat;
 
 pub use axes::{AxesError, AxisMap};
-pub use gait::{Bout, Curve, EventKind, GaitEvent, Side, Stat, Step, Stride, Turn};
+pub use gait::{
+    Bout, Curve, EventKind, GaitEvent, LeftOutBout, LeftOutReason, Side, Stat, Step, Stride, Turn,
+};
 pub use imu::ImuSample;
 pub use operator::Operator;

@@ -10,7 +10,7 @@ pub use crate::step_length::{
     REFERENCE_EXCURSION_M, chord, excursion, heading_change, pendulum_step, step_length,
 };
 pub use gait_model::{Bout, Curve, Stat, Step, Stride};
-use gait_model::{EventKind, GaitEvent, Operator, Side};
+use gait_model::{EventKind, GaitEvent, LeftOutBout, LeftOutReason, Operator, Side};
 
 #[derive(Debug, Clone, Copy, serde::Serialize)]
 pub struct EstimatorParams {
@@ -94,6 +94,8 @@ pub enum Output {
     Step(Step),
     Stride(Stride),
     Bout(Bout),
+    /// A run of contacts that is not a walking bout (its steps were sent already).
+    LeftOut(LeftOutBout),
 }
 
 #[derive(Debug, Default)]
@@ -301,13 +303,22 @@ impl ParameterEstimator {
         let (Some(first_step), Some(last_step)) = (b.steps.first(), b.steps.last()) else {
             return Vec::new();
         };
+        let left_out = |reason| {
+            vec![Output::LeftOut(LeftOutBout {
+                index: b.index,
+                start_s: first_step.start_s,
+                end_s: last_step.end_s,
+                n_steps: b.steps.len(),
+                reason,
+            })]
+        };
         if b.steps.len() < self.p.min_bout_steps {
             self.counters.short_bouts += 1;
-            return Vec::new();
+            return left_out(LeftOutReason::TooFewSteps);
         }
         if posture_change_deg(&self.samples, &b.strides) > self.p.max_posture_change_deg {
             self.counters.unsteady_posture_bouts += 1;
-            return Vec::new();
+            return left_out(LeftOutReason::UnsteadyPosture);
         }
         let mut excursions: Vec<f64> = b
             .steps
@@ -321,7 +332,7 @@ impl ParameterEstimator {
             .is_some_and(|&h| h > self.p.max_excursion_leg_fraction * self.p.leg_length_m)
         {
             self.counters.implausible_excursion_bouts += 1;
-            return Vec::new();
+            return left_out(LeftOutReason::ImplausibleExcursion);
         }
         // The bout spans its steps: a contact that begins no step (one that follows a pause
         // longer than a step) is not walking.

@@ -177,9 +177,15 @@ async fn run(cli: Cli) -> anyhow::Result<()> {
             Ok(())
         }
         Command::Analyze(args) => {
+            // With the JSON on standard output, the table goes to standard error.
+            let json_on_stdout = args.json.as_deref().is_some_and(gait_io::is_stdio);
             let table =
                 tokio::task::spawn_blocking(move || gait_analysis::analyze::run(&args)).await??;
-            print!("{table}");
+            if json_on_stdout {
+                eprint!("{table}");
+            } else {
+                print!("{table}");
+            }
             Ok(())
         }
         Command::Sessions(args) => {

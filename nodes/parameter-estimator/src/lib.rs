@@ -160,6 +160,8 @@ impl ParameterEstimatorNode {
                     };
                     out.send(STRIDES, m)?;
                 }
+                // Not a bout: its steps went out already, the status counts it.
+                Output::LeftOut(_) => {}
                 Output::Bout(b) => {
                     println!(
                         "bout {}: {} steps in {:.1} s, cadence {:.1} steps/min, speed {:.2} m/s, stride length {:.2} m",

@@ -480,3 +480,64 @@ fn outputs_never_replace_inputs() {
         );
     }
 }
+
+/// `-` is standard input (an IMU CSV) and standard output (`--json -`, `orientation --csv -`,
+/// `report -o -`): the same bytes as through files; the table goes to standard error then.
+#[test]
+fn pipes_carry_the_same_results_as_files() {
+    use std::io::Write;
+    use std::process::{Command, Stdio};
+    let dir = tempfile::tempdir().unwrap();
+    let csv = repo().join("recordings/lab-walk.imu.csv");
+    let c = csv.to_string_lossy().into_owned();
+    let axes = ["--axes", "x=up,y=right,z=forward"];
+    let file = dir.path().join("a.json");
+    let out = gait(&[
+        "analyze",
+        &c,
+        axes[0],
+        axes[1],
+        "--json",
+        &file.to_string_lossy(),
+    ]);
+    assert!(out.status.success(), "{}", text(&out));
+    let piped = |args: &[&str]| {
+        let mut child = Command::new(bin("gait"))
+            .args(args)
+            .stdin(Stdio::piped())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        let bytes = std::fs::read(&csv).unwrap();
+        child.stdin.take().unwrap().write_all(&bytes).unwrap();
+        child.wait_with_output().unwrap()
+    };
+    let out = piped(&["analyze", "-", axes[0], axes[1], "--json", "-"]);
+    assert!(out.status.success(), "{}", text(&out));
+    let from_file: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(&file).unwrap()).unwrap();
+    let mut from_pipe: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    // Only the input's name differs: standard input has none.
+    assert_eq!(from_pipe["input"], "-");
+    from_pipe["input"] = from_file["input"].clone();
+    assert_eq!(from_pipe, from_file);
+    assert!(String::from_utf8_lossy(&out.stderr).contains("walking bout(s)"));
+    // The orientation and the report likewise.
+    let q = dir.path().join("q.csv");
+    assert!(
+        gait(&["orientation", &c, "--csv", &q.to_string_lossy()])
+            .status
+            .success()
+    );
+    let out = gait(&["orientation", &c, "--csv", "-"]);
+    assert!(out.status.success(), "{}", text(&out));
+    assert_eq!(out.stdout, std::fs::read(&q).unwrap());
+    let out = gait(&["report", &file.to_string_lossy(), "-o", "-"]);
+    assert!(out.status.success(), "{}", text(&out));
+    assert!(String::from_utf8_lossy(&out.stdout).starts_with("<!DOCTYPE html>"));
+    assert_clean_failure(
+        &gait(&["analyze", &c, "--csv", "-"]),
+        "--csv writes six tables",
+    );
+}

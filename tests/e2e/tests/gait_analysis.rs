@@ -1131,3 +1131,49 @@ fn a_cohort_is_analysed_at_once_and_a_bad_file_is_skipped() {
         );
     }
 }
+
+/// A run of contacts that made no bout is a row of bouts.csv with its reason, so no bout index
+/// is missing from the tables unsaid; turns.csv holds the JSON's turns.
+#[test]
+fn the_tables_say_which_bouts_were_left_out_and_why() {
+    let Some(tapped) = shared_data("broad-subset/24_disturbed_tapping_A.imu.csv") else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let tables = dir.path().join("tables");
+    let json = dir.path().join("a.json");
+    let out = gait(&[
+        "analyze",
+        &tapped.to_string_lossy(),
+        "--json",
+        &json.to_string_lossy(),
+        "--csv",
+        &tables.to_string_lossy(),
+    ]);
+    assert!(out.status.success(), "{}", text(&out));
+    let a: serde_json::Value = serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
+    let counts = &a["left_out_bouts"];
+    let left_out: u64 = ["too_few_steps", "unsteady_posture", "implausible_excursion"]
+        .iter()
+        .map(|k| counts[k].as_u64().unwrap())
+        .sum();
+    assert!(left_out >= 6, "{counts}");
+    let bouts = std::fs::read_to_string(tables.join("bouts.csv")).unwrap();
+    let (head, rows) = bouts.split_once('\n').unwrap();
+    assert!(
+        head.starts_with("bout,status,start_s,end_s,n_steps"),
+        "{head}"
+    );
+    let said = rows.lines().filter(|r| r.contains("left out: ")).count() as u64;
+    assert_eq!(said, left_out, "{bouts}");
+    assert!(
+        rows.contains("left out: the sensor kept tilting"),
+        "{bouts}"
+    );
+    let turns = std::fs::read_to_string(tables.join("turns.csv")).unwrap();
+    assert_eq!(
+        turns.lines().count() - 1,
+        a["turns"].as_array().unwrap().len(),
+        "{turns}"
+    );
+}

@@ -34,6 +34,27 @@ fn report_of_a_recording_is_self_contained_and_renders() {
         assert!(page.contains(section), "missing {section}");
     }
     assert!(page.matches("<svg").count() >= 4, "plots are inline SVG");
+    // On paper and on a tablet: a viewport, print styles that repeat table headers and keep
+    // charts with their headings, every chart titled for screen readers, the verdict in words
+    // beside its colour, one colour per side in every chart.
+    assert!(page.contains(r#"<meta name="viewport""#));
+    assert!(page.contains("@media print") && page.contains("thead{display:table-header-group}"));
+    assert!(page.contains("h2{break-after:avoid}"));
+    assert_eq!(
+        page.matches("<svg").count(),
+        page.matches(r#"role="img"><title>"#).count(),
+        "every chart has a title"
+    );
+    let verdicts = ["within the range", "below the range", "above the range"]
+        .iter()
+        .map(|w| page.matches(w).count())
+        .sum::<usize>();
+    assert!(verdicts >= 7, "{verdicts} verdicts in words");
+    assert!(page.matches("left blue, right red").count() >= 4);
+    assert!(
+        !page.contains("left red") && !page.contains("right green"),
+        "no second colour scheme for the sides"
+    );
     assert!(!page.contains("<script"), "no script");
     assert!(
         !page.contains("src=\"http") && !page.contains("href=\"http") && !page.contains("url(http"),
@@ -98,6 +119,31 @@ fn report_of_a_recording_is_self_contained_and_renders() {
     assert!(
         dom.contains("Pelvis angles over the gait cycle") && dom.contains("<svg"),
         "rendered DOM"
+    );
+    // Printed (Chromium prints without backgrounds by default): the verdicts are still there.
+    let pdf = dir.path().join("report.pdf");
+    let print = Command::new(&chromium)
+        .args([
+            "--headless",
+            "--no-sandbox",
+            "--disable-gpu",
+            "--disable-background-networking",
+            "--no-pdf-header-footer",
+        ])
+        .arg(format!("--user-data-dir={}", profile.display()))
+        .arg(format!("--print-to-pdf={}", pdf.display()))
+        .arg(format!("file://{}", html.display()))
+        .output()
+        .expect("running chromium");
+    assert!(print.status.success(), "{}", text(&print));
+    let Ok(pdftotext) = Command::new("pdftotext").arg(&pdf).arg("-").output() else {
+        skipped("the printed report's text: install poppler-utils (CI does)");
+        return;
+    };
+    let printed = String::from_utf8_lossy(&pdftotext.stdout);
+    assert!(
+        printed.contains("the range") && printed.contains("Walking speed"),
+        "the printed report says where each value stands: {printed}"
     );
 }
 
