@@ -257,8 +257,7 @@ fn read_recording(path: &Path) -> anyhow::Result<String> {
         .use_proto_field_name(true)
         .skip_default_fields(false);
     let mut topics: BTreeMap<String, Vec<serde_json::Value>> = BTreeMap::new();
-    for message in recording.messages()? {
-        let m = message?;
+    for m in recording.messages()? {
         let Some(descriptor) = descriptors.get(&m.schema_name) else {
             anyhow::bail!(
                 "{}: topic {} has no schema {} in the file",

@@ -134,18 +134,16 @@ fn read_recording(input: &Path) -> anyhow::Result<(Vec<Series>, Vec<f64>)> {
     let recording = gait_io::Recording::open(input)?;
     let mut raw: Vec<ImuRaw> = Vec::new();
     let mut calibrated: Vec<ImuCalibrated> = Vec::new();
-    for m in recording.messages()? {
-        let m = m?;
-        match m.schema_name.as_str() {
-            "gait.v1.ImuRaw" => {
-                raw.push(ImuRaw::decode(m.data.as_slice()).context("undecodable ImuRaw")?)
+    recording.visit_messages(|schema, _topic, _log_time, data| {
+        match schema {
+            "gait.v1.ImuRaw" => raw.push(ImuRaw::decode(data).context("undecodable ImuRaw")?),
+            "gait.v1.ImuCalibrated" => {
+                calibrated.push(ImuCalibrated::decode(data).context("undecodable ImuCalibrated")?)
             }
-            "gait.v1.ImuCalibrated" => calibrated.push(
-                ImuCalibrated::decode(m.data.as_slice()).context("undecodable ImuCalibrated")?,
-            ),
             _ => {}
         }
-    }
+        Ok(())
+    })?;
     let axis = |name: &str, unit: &'static str| Series {
         name: name.to_owned(),
         unit,

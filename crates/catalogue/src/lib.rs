@@ -99,7 +99,7 @@ fn recordings(dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
 /// What the catalogue keeps of one recording.
 pub fn read_session(path: &Path, file: &str) -> anyhow::Result<Session> {
     let rec = gait_io::Recording::open(path)?;
-    let summary = rec.summary()?;
+    let summary = rec.verify()?;
     let meta = rec.metadata()?;
     let session = meta.get("session").cloned().unwrap_or_default();
     let stats = summary.stats.clone().unwrap_or_default();
@@ -247,14 +247,29 @@ fn database(args: &SessionsArgs) -> PathBuf {
         .unwrap_or_else(|| args.dir.join(DATABASE))
 }
 
-pub fn run(args: &SessionsArgs) -> anyhow::Result<String> {
+/// What `gait sessions` prints: the table (or JSON) on standard output, and a warning per file
+/// it could not catalogue on standard error (also with `--json`).
+#[derive(Debug, Clone)]
+pub struct Listing {
+    pub table: String,
+    pub warnings: Vec<String>,
+}
+
+pub fn run(args: &SessionsArgs) -> anyhow::Result<Listing> {
     if !args.dir.is_dir() {
         bail!("{} is not a folder of recordings", args.dir.display());
     }
     let (read, dropped, unreadable) = refresh(&args.dir, &database(args))?;
     let sessions = query(args)?;
+    let warnings = unreadable
+        .iter()
+        .map(|u| format!("warning: not catalogued: {u}"))
+        .collect();
     if args.json {
-        return Ok(serde_json::to_string_pretty(&sessions)? + "\n");
+        return Ok(Listing {
+            table: serde_json::to_string_pretty(&sessions)? + "\n",
+            warnings,
+        });
     }
     let mut s = format!(
         "{:<26} {:>8} {:<8} {:<10} {:<12} {:>6} {:>5}  {}\n",
@@ -277,10 +292,5 @@ pub fn run(args: &SessionsArgs) -> anyhow::Result<String> {
         "{} session(s); catalogue updated: {read} read, {dropped} dropped\n",
         sessions.len()
     ));
-    for u in unreadable {
-        s.push_str(&format!(
-            "warning: not catalogued: {u} (an unfinished recording? try `gait recover`)\n"
-        ));
-    }
-    Ok(s)
+    Ok(Listing { table: s, warnings })
 }

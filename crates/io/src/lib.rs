@@ -6,6 +6,7 @@ pub mod csv;
 pub mod files;
 pub mod input;
 pub mod recording;
+pub mod scan;
 
 pub use csv::{CsvError, CsvReader, CsvSample};
 pub use files::{
@@ -16,6 +17,6 @@ pub use input::{
     stream_input_threaded,
 };
 pub use recording::{
-    Compression, RecordedMessage, Recording, RecordingError, RecordingWriter, Recovered,
-    WriterOptions, part_path, recover,
+    Compression, MessageRef, RecordedMessage, Recording, RecordingError, RecordingWriter,
+    Recovered, WriterOptions, part_path, recover,
 };

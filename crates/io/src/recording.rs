@@ -31,6 +31,10 @@ pub enum RecordingError {
     Unfinished { path: PathBuf },
     #[error("schema `{0}` is unknown to this build; messages of it cannot be described")]
     UnknownSchema(String),
+    #[error("{path}: damaged: {reason}; `gait recover {path}` salvages every intact chunk")]
+    Damaged { path: PathBuf, reason: String },
+    #[error("{path}: nothing to recover: {reason}")]
+    NothingToRecover { path: PathBuf, reason: String },
     #[error("{0} already exists; choose another output or remove it")]
     Exists(PathBuf),
     #[error(
@@ -322,139 +326,194 @@ impl Recording {
         }
     }
 
-    /// The summary (channels, schemas, statistics, indexes). A file without one is unfinished.
-    pub fn summary(&self) -> Result<mcap::Summary, RecordingError> {
-        match mcap::Summary::read(&self.map) {
-            Ok(Some(summary)) => Ok(summary),
-            Ok(None) => Err(RecordingError::Unfinished {
-                path: self.path.clone(),
-            }),
-            Err(_) => Err(RecordingError::Unfinished {
-                path: self.path.clone(),
-            }),
+    /// The summary (channels, schemas, statistics, metadata index), every length checked. A
+    /// file without one is unfinished (recover it); a damaged one is refused.
+    pub fn summary(&self) -> Result<crate::scan::Summary, RecordingError> {
+        crate::scan::read_summary(&self.map).map_err(|d| {
+            // No end magic: the writer was killed; else the summary itself is damaged.
+            if self.map.ends_with(crate::scan::MAGIC) {
+                RecordingError::Damaged {
+                    path: self.path.clone(),
+                    reason: format!("its summary is damaged: {d}"),
+                }
+            } else {
+                RecordingError::Unfinished {
+                    path: self.path.clone(),
+                }
+            }
+        })
+    }
+
+    /// Checks that the file is finished and intact (its summary and the CRC of its data
+    /// section) without reading its messages: what a catalogue asks before listing a file.
+    pub fn verify(&self) -> Result<crate::scan::Summary, RecordingError> {
+        let summary = self.summary()?;
+        crate::scan::check_data_crc(&self.map).map_err(|d| RecordingError::Damaged {
+            path: self.path.clone(),
+            reason: d.to_string(),
+        })?;
+        Ok(summary)
+    }
+
+    fn damaged(&self, e: anyhow::Error) -> RecordingError {
+        RecordingError::Damaged {
+            path: self.path.clone(),
+            reason: format!("{e:#}"),
         }
     }
 
-    /// All messages in file order. Fails on the first damaged record.
-    pub fn messages(
-        &self,
-    ) -> Result<impl Iterator<Item = Result<RecordedMessage, RecordingError>> + '_, RecordingError>
-    {
-        let stream = mcap::MessageStream::new(&self.map).map_err(|e| self.err(e))?;
-        Ok(stream.map(move |m| m.map(owned).map_err(|e| self.err(e))))
-    }
-
-    /// All messages in file order, borrowed from the mapped file (no copy of the data, the
-    /// topic or the schema name): what a reader of a long recording uses. Fails on the first
-    /// damaged record.
-    pub fn messages_in_place(
-        &self,
-    ) -> Result<impl Iterator<Item = Result<mcap::Message<'_>, RecordingError>> + '_, RecordingError>
-    {
-        let stream = mcap::MessageStream::new(&self.map).map_err(|e| self.err(e))?;
-        Ok(stream.map(move |m| m.map_err(|e| self.err(e))))
+    /// All messages in file order, owned. Fails on the first damaged record.
+    pub fn messages(&self) -> Result<Vec<RecordedMessage>, RecordingError> {
+        let mut out = Vec::new();
+        self.visit(|m| {
+            out.push(RecordedMessage {
+                topic: m.topic.to_owned(),
+                schema_name: m.schema.to_owned(),
+                sequence: m.sequence,
+                log_time: m.log_time,
+                publish_time: m.publish_time,
+                data: m.data.to_vec(),
+            });
+            Ok(())
+        })?;
+        Ok(out)
     }
 
     /// Visits every message in file order without copying it: `visit(schema_name, topic,
-    /// log_time, data)`, with `data` borrowed from the reader's buffer (decompressed chunks
-    /// are read into one reused buffer; no allocation per message). The fast path of the
-    /// offline tools over long recordings. Stops at the first damaged record, or at the first
-    /// error `visit` returns.
+    /// log_time, data)`, with `data` borrowed from the reader's buffer. The file is read a
+    /// record at a time (not kept resident), every length checked before it is trusted. Stops
+    /// at the first damaged record, or at the first error `visit` returns.
     pub fn visit_messages(
         &self,
         mut visit: impl FnMut(&str, &str, u64, &[u8]) -> anyhow::Result<()>,
     ) -> anyhow::Result<()> {
-        use mcap::records::op;
-        use mcap::sans_io::linear_reader::{LinearReadEvent, LinearReader, LinearReaderOptions};
-        let mut reader = LinearReader::new_with_options(
-            LinearReaderOptions::default()
-                .with_validate_chunk_crcs(true)
-                .with_record_length_limit(RECORD_LENGTH_LIMIT),
-        );
-        // Read from the file, not the map: a day's recording is not kept resident.
-        let mut file = File::open(&self.path).map_err(|error| RecordingError::Io {
-            path: self.path.clone(),
-            error,
-        })?;
-        let mut schemas: HashMap<u16, String> = HashMap::new();
-        // Channel id → (topic, schema name).
-        let mut channels: HashMap<u16, (String, String)> = HashMap::new();
-        let mut last: Option<(u16, String, String)> = None;
-        while let Some(event) = reader.next_event() {
-            match event.map_err(|e| self.err(e))? {
-                LinearReadEvent::ReadRequest(need) => {
-                    let n =
-                        std::io::Read::read(&mut file, reader.insert(need)).map_err(|error| {
-                            RecordingError::Io {
-                                path: self.path.clone(),
-                                error,
-                            }
-                        })?;
-                    reader.notify_read(n);
-                }
-                LinearReadEvent::Record { opcode, data } => match opcode {
-                    op::MESSAGE => {
-                        // channel id (u16), sequence (u32), log time (u64), publish time (u64).
-                        let header = data
-                            .get(..22)
-                            .ok_or_else(|| self.err(mcap::McapError::UnexpectedEoc))?;
-                        let channel = u16::from_le_bytes([header[0], header[1]]);
-                        let log_time = u64::from_le_bytes(header[6..14].try_into()?);
-                        if last.as_ref().is_none_or(|(id, _, _)| *id != channel) {
-                            let (topic, schema) = channels.get(&channel).ok_or_else(|| {
-                                self.err(mcap::McapError::UnknownChannel(0, channel))
-                            })?;
-                            last = Some((channel, topic.clone(), schema.clone()));
-                        }
-                        if let Some((_, topic, schema)) = &last {
-                            visit(schema, topic, log_time, &data[22..])?;
-                        }
-                    }
-                    op::SCHEMA | op::CHANNEL => {
-                        match mcap::parse_record(opcode, data).map_err(|e| self.err(e))? {
-                            mcap::records::Record::Schema { header, .. } => {
-                                schemas.insert(header.id, header.name);
-                            }
-                            mcap::records::Record::Channel(c) => {
-                                let schema = schemas.get(&c.schema_id).cloned().unwrap_or_default();
-                                channels.insert(c.id, (c.topic, schema));
-                                last = None;
-                            }
-                            _ => {}
-                        }
-                    }
-                    _ => {}
-                },
-            }
-        }
+        self.visit(|m| visit(m.schema, m.topic, m.log_time, m.data))?;
         Ok(())
     }
 
-    /// Metadata records by name.
+    /// The messages of the file, in order, with their channel and schema.
+    pub fn visit(
+        &self,
+        mut visit: impl FnMut(MessageRef<'_>) -> anyhow::Result<()>,
+    ) -> Result<crate::scan::ScanReport, RecordingError> {
+        let file = File::open(&self.path).map_err(|error| RecordingError::Io {
+            path: self.path.clone(),
+            error,
+        })?;
+        let len = self.map.len() as u64;
+        let reader = std::io::BufReader::with_capacity(1 << 16, file);
+        let mut channels = Channels::default();
+        crate::scan::scan_reader(reader, len, &mut |r| channels.visit(r, &mut visit))
+            .map_err(|e| self.damaged(e))
+    }
+
+    /// Metadata records by name (from the summary's index; each record's lengths checked).
     pub fn metadata(&self) -> Result<BTreeMap<String, BTreeMap<String, String>>, RecordingError> {
         let summary = self.summary()?;
         let mut out = BTreeMap::new();
-        for index in &summary.metadata_indexes {
-            let record = mcap::read::metadata(&self.map, index).map_err(|e| self.err(e))?;
-            out.insert(record.name, record.metadata);
+        for &offset in &summary.metadata_offsets {
+            let Some((name, metadata)) = crate::scan::metadata_at(&self.map, offset) else {
+                return Err(RecordingError::Damaged {
+                    path: self.path.clone(),
+                    reason: format!("the metadata record at byte {offset} is damaged"),
+                });
+            };
+            out.insert(name, metadata);
         }
         Ok(out)
     }
 }
 
-fn owned(m: mcap::Message<'_>) -> RecordedMessage {
-    RecordedMessage {
-        topic: m.channel.topic.clone(),
-        schema_name: m
-            .channel
-            .schema
-            .as_ref()
-            .map(|s| s.name.clone())
-            .unwrap_or_default(),
-        sequence: m.sequence,
-        log_time: m.log_time,
-        publish_time: m.publish_time,
-        data: m.data.into_owned(),
+/// A message as [`Recording::visit`] hands it over.
+#[derive(Debug, Clone, Copy)]
+pub struct MessageRef<'a> {
+    pub topic: &'a str,
+    pub schema: &'a str,
+    pub sequence: u32,
+    pub log_time: u64,
+    pub publish_time: u64,
+    pub data: &'a [u8],
+}
+
+/// The schemas and channels met so far, to name each message's topic and schema.
+#[derive(Debug, Default)]
+struct Channels {
+    schemas: HashMap<u16, String>,
+    channels: HashMap<u16, (String, String)>,
+    /// Recovering: a message whose channel was declared in a lost chunk is counted here and
+    /// passed over (else it is damage).
+    lenient: bool,
+    undeclared: u64,
+}
+
+impl Channels {
+    /// Recovering: the channels the summary declares (when it is intact) name the messages of
+    /// chunks whose declarations were lost.
+    fn recovering(summary: Option<crate::scan::Summary>) -> Channels {
+        let mut channels = Channels {
+            lenient: true,
+            ..Channels::default()
+        };
+        if let Some(summary) = summary {
+            for (id, c) in summary.channels {
+                channels.channels.insert(id, (c.topic, c.schema));
+            }
+        }
+        channels
+    }
+
+    fn visit(
+        &mut self,
+        record: crate::scan::Record<'_>,
+        visit: &mut dyn FnMut(MessageRef<'_>) -> anyhow::Result<()>,
+    ) -> anyhow::Result<()> {
+        use crate::scan::Record;
+        match record {
+            Record::Schema { id, name, .. } => {
+                self.schemas.insert(id, name.to_owned());
+            }
+            Record::Channel {
+                id,
+                schema_id,
+                topic,
+            } => {
+                match self.schemas.get(&schema_id) {
+                    Some(schema) => {
+                        self.channels.insert(id, (topic.to_owned(), schema.clone()));
+                    }
+                    // Its schema was in a lost chunk: the summary's declaration, if any, stands.
+                    None if self.lenient => {}
+                    None => {
+                        self.channels.insert(id, (topic.to_owned(), String::new()));
+                    }
+                }
+            }
+            Record::Message {
+                channel_id,
+                sequence,
+                log_time,
+                publish_time,
+                data,
+            } => {
+                let Some((topic, schema)) = self.channels.get(&channel_id) else {
+                    if self.lenient {
+                        self.undeclared += 1;
+                        return Ok(());
+                    }
+                    anyhow::bail!("a message of channel {channel_id}, which no record declares");
+                };
+                visit(MessageRef {
+                    topic,
+                    schema,
+                    sequence,
+                    log_time,
+                    publish_time,
+                    data,
+                })?;
+            }
+            Record::Metadata { .. } => {}
+        }
+        Ok(())
     }
 }
 
@@ -463,12 +522,19 @@ fn owned(m: mcap::Message<'_>) -> RecordedMessage {
 pub struct Recovered {
     pub messages: u64,
     pub metadata_records: u64,
-    /// Why reading stopped (the damaged tail), if it did not reach a clean end.
+    /// The first damage met (the damaged tail of a killed recording, a flipped byte), if any.
     pub stopped_at: Option<String>,
+    /// Chunks that could not be read, and bytes passed over to find the next intact record.
+    pub damaged_chunks: u64,
+    pub skipped_bytes: u64,
+    /// Intact messages whose channel or schema was declared only in a lost chunk (and no intact
+    /// summary to name it), or whose schema this build does not know: not written.
+    pub undeclared_messages: u64,
 }
 
 /// Rewrites an unfinished (killed) or damaged recording into a complete one: every message and
-/// metadata record up to the first damaged record is kept, in order, with its original times.
+/// metadata record of every intact chunk is kept, in order, with its original times; a damaged
+/// chunk is passed over, counted, and the next intact one found.
 ///
 /// The input is never written: an output that is the input (under any name) is refused, and the
 /// unfinished output is a hidden temporary file beside it, never `<output>.part` (which is the
@@ -479,7 +545,7 @@ pub fn recover(input: &Path, output: &Path, overwrite: bool) -> Result<Recovered
     }
     let source = Recording::open(input)?;
     let bytes = source.bytes();
-    if !bytes.starts_with(mcap::MAGIC) {
+    if !bytes.starts_with(crate::scan::MAGIC) {
         return Err(source.err(mcap::McapError::BadMagic));
     }
     let options = WriterOptions {
@@ -492,62 +558,90 @@ pub fn recover(input: &Path, output: &Path, overwrite: bool) -> Result<Recovered
         messages: 0,
         metadata_records: 0,
         stopped_at: None,
+        damaged_chunks: 0,
+        skipped_bytes: 0,
+        undeclared_messages: 0,
     };
-    let lenient = mcap::read::Options::IgnoreEndMagic.into();
-    let stream = match mcap::MessageStream::new_with_options(bytes, lenient) {
-        Ok(s) => s,
-        Err(e) => {
+    let mut channels = Channels::recovering(crate::scan::read_summary(bytes).ok());
+    let mut unknown_schema = 0u64;
+    let mut failure: Option<RecordingError> = None;
+    let mut metadata: Vec<(String, BTreeMap<String, String>)> = Vec::new();
+    let scanned = crate::scan::scan(bytes, crate::scan::Mode::Recover, &mut |r| {
+        if let crate::scan::Record::Metadata { name, metadata: m } = &r {
+            metadata.push(((*name).to_owned(), m.clone()));
+            return Ok(());
+        }
+        channels.visit(r, &mut |m| {
+            match out.write(
+                m.topic,
+                m.schema,
+                m.sequence,
+                m.log_time,
+                m.publish_time,
+                m.data,
+            ) {
+                Ok(()) => recovered.messages += 1,
+                // Its schema was declared only in a lost chunk: counted with the undeclared.
+                Err(RecordingError::UnknownSchema(_)) => unknown_schema += 1,
+                Err(e) => {
+                    let text = e.to_string();
+                    failure = Some(e);
+                    anyhow::bail!(text);
+                }
+            }
+            Ok(())
+        })
+    });
+    let report = match (scanned, failure) {
+        (_, Some(e)) => {
             out.abandon();
-            return Err(source.err(e));
+            return Err(e);
         }
+        (Err(e), None) => {
+            out.abandon();
+            return Err(RecordingError::Damaged {
+                path: input.to_owned(),
+                reason: format!("{e:#}"),
+            });
+        }
+        (Ok(report), None) => report,
     };
-    for message in stream {
-        match message {
-            Ok(m) => {
-                let m = owned(m);
-                if let Err(e) = out.write(
-                    &m.topic,
-                    &m.schema_name,
-                    m.sequence,
-                    m.log_time,
-                    m.publish_time,
-                    &m.data,
-                ) {
-                    out.abandon();
-                    return Err(e);
-                }
-                recovered.messages += 1;
-            }
-            Err(e) => {
-                recovered.stopped_at = Some(e.to_string());
-                break;
-            }
-        }
+    if recovered.messages == 0 {
+        out.abandon();
+        return Err(RecordingError::NothingToRecover {
+            path: input.to_owned(),
+            reason: format!(
+                "no intact message in it ({})",
+                report.first_damage.as_deref().unwrap_or("it holds none")
+            ),
+        });
     }
-    if let Ok(records) = mcap::read::LinearReader::new_with_options(bytes, lenient) {
-        for record in records {
-            match record {
-                Ok(mcap::records::Record::Metadata(m)) => {
-                    if let Err(e) = out.write_metadata(&m.name, m.metadata) {
-                        out.abandon();
-                        return Err(e);
-                    }
-                    recovered.metadata_records += 1;
-                }
-                Ok(_) => {}
-                Err(_) => break,
-            }
+    for (name, m) in metadata {
+        if let Err(e) = out.write_metadata(&name, m) {
+            out.abandon();
+            return Err(e);
         }
+        recovered.metadata_records += 1;
     }
+    recovered.stopped_at = report.first_damage.clone();
+    recovered.damaged_chunks = report.damaged_chunks;
+    recovered.skipped_bytes = report.skipped_bytes;
+    recovered.undeclared_messages = channels.undeclared + unknown_schema;
     let mut note = BTreeMap::new();
     note.insert("source".to_owned(), input.display().to_string());
     note.insert("messages".to_owned(), recovered.messages.to_string());
     note.insert(
+        "damaged_chunks".to_owned(),
+        report.damaged_chunks.to_string(),
+    );
+    note.insert("skipped_bytes".to_owned(), report.skipped_bytes.to_string());
+    note.insert(
+        "undeclared_messages".to_owned(),
+        channels.undeclared.to_string(),
+    );
+    note.insert(
         "stopped_at".to_owned(),
-        recovered
-            .stopped_at
-            .clone()
-            .unwrap_or_else(|| "end of file".into()),
+        report.first_damage.unwrap_or_else(|| "end of file".into()),
     );
     out.write_metadata("recovery", note)?;
     out.finish()?;

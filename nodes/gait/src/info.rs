@@ -35,23 +35,23 @@ pub fn run(args: &InfoArgs) -> anyhow::Result<()> {
         pools.insert(schema.name.clone(), pool);
     }
     let mut topics: BTreeMap<String, TopicInfo> = BTreeMap::new();
-    for message in recording.messages()? {
-        let m = message?;
-        let info = topics.entry(m.topic.clone()).or_default();
+    recording.visit(|m| {
+        let info = topics.entry(m.topic.to_owned()).or_default();
         if info.messages == 0 {
-            info.schema.clone_from(&m.schema_name);
+            m.schema.clone_into(&mut info.schema);
             info.first_log_time_ns = m.log_time;
         }
         info.messages += 1;
         info.last_log_time_ns = m.log_time;
         let decodes = pools
-            .get(&m.schema_name)
-            .and_then(|p| p.get_message_by_name(&m.schema_name))
-            .is_some_and(|d| DynamicMessage::decode(d, m.data.as_slice()).is_ok());
+            .get(m.schema)
+            .and_then(|p| p.get_message_by_name(m.schema))
+            .is_some_and(|d| DynamicMessage::decode(d, m.data).is_ok());
         if !decodes {
             info.undecodable += 1;
         }
-    }
+        Ok(())
+    })?;
     let metadata = recording.metadata()?;
     if args.json {
         let out = serde_json::json!({ "file": args.file, "topics": topics, "metadata": metadata });

@@ -108,14 +108,17 @@ async fn run(cli: Cli) -> anyhow::Result<()> {
             let output = output.unwrap_or_else(|| default_recovered(&input));
             let r = gait_io::recover(&input, &output, overwrite)?;
             eprintln!(
-                "recovered {} messages and {} metadata records into {}{}",
+                "recovered {} messages and {} metadata records into {}",
                 r.messages,
                 r.metadata_records,
                 output.display(),
-                r.stopped_at
-                    .map(|s| format!(" (the rest was unreadable: {s})"))
-                    .unwrap_or_default()
             );
+            if let Some(first) = &r.stopped_at {
+                eprintln!(
+                    "lost: {} damaged chunks, {} bytes passed over, {} intact messages of a channel declared only in a lost chunk (first damage: {first})",
+                    r.damaged_chunks, r.skipped_bytes, r.undeclared_messages
+                );
+            }
             Ok(())
         }
         Command::Info(args) => info::run(&args),
@@ -189,8 +192,11 @@ async fn run(cli: Cli) -> anyhow::Result<()> {
             Ok(())
         }
         Command::Sessions(args) => {
-            let table = tokio::task::spawn_blocking(move || gait_catalogue::run(&args)).await??;
-            print!("{table}");
+            let listing = tokio::task::spawn_blocking(move || gait_catalogue::run(&args)).await??;
+            print!("{}", listing.table);
+            for w in &listing.warnings {
+                eprintln!("{w}");
+            }
             Ok(())
         }
         Command::Report(args) => {

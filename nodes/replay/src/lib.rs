@@ -188,14 +188,7 @@ pub async fn run(args: ReplayArgs) -> anyhow::Result<ReplayOutcome> {
             .channels
             .values()
             .filter(|c| selection.wants(&c.topic))
-            .map(|c| {
-                let schema = c
-                    .schema
-                    .as_ref()
-                    .map(|s| s.name.clone())
-                    .unwrap_or_default();
-                (selection.key_for(&c.topic), schema)
-            })
+            .map(|c| (selection.key_for(&c.topic), c.schema.clone()))
             .collect();
         gait_runtime::print_wiring("replay", &[], &outputs);
         return Ok(ReplayOutcome {
@@ -204,8 +197,7 @@ pub async fn run(args: ReplayArgs) -> anyhow::Result<ReplayOutcome> {
         });
     }
     let all: Vec<RecordedMessage> = recording
-        .messages()?
-        .collect::<Result<_, _>>()
+        .messages()
         .with_context(|| format!("reading {}", args.file.display()))?;
     let messages = selection.pick(all);
     if messages.is_empty() {

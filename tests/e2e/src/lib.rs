@@ -194,7 +194,6 @@ pub fn bridged_samples(
     let mut imu = Vec::new();
     let mut status = gait_schemas::v1::NodeStatus::default();
     for m in rec.messages().expect("reading the recording") {
-        let m = m.expect("a message");
         match m.topic.as_str() {
             "gait/lb01/imu/raw" => {
                 imu.push(gait_schemas::v1::ImuRaw::decode(m.data.as_slice()).expect("an ImuRaw"))

@@ -541,3 +541,117 @@ fn pipes_carry_the_same_results_as_files() {
         "--csv writes six tables",
     );
 }
+
+/// The bundled recording rewritten in 8-KiB chunks (a live recording is chunked by time).
+fn chunked_recording(path: &std::path::Path) -> u64 {
+    let source = gait_io::Recording::open(&repo().join("recordings/lab-walk.mcap")).unwrap();
+    let options = gait_io::WriterOptions {
+        chunk_size: 8 << 10,
+        ..Default::default()
+    };
+    let mut w = gait_io::RecordingWriter::create(path, &options).unwrap();
+    let messages = source.messages().unwrap();
+    for m in &messages {
+        w.write(
+            &m.topic,
+            &m.schema_name,
+            m.sequence,
+            m.log_time,
+            m.publish_time,
+            &m.data,
+        )
+        .unwrap();
+    }
+    for (name, meta) in source.metadata().unwrap() {
+        w.write_metadata(&name, meta).unwrap();
+    }
+    w.finish().unwrap();
+    messages.len() as u64
+}
+
+fn exited(out: &std::process::Output) -> String {
+    let all = text(out);
+    // A signal (an abort, SIGBUS) has no exit code.
+    assert!(out.status.code().is_some(), "killed by a signal:\n{all}");
+    assert!(!all.contains("panicked"), "panic:\n{all}");
+    if !out.status.success() {
+        assert!(all.contains("error:"), "no error message:\n{all}");
+    }
+    all
+}
+
+/// 16 flipped bytes at 40 places of a recording (the report of issue 24): every reader ends
+/// with a result or a clear error, never a panic or an abort; `recover` salvages every intact
+/// chunk, leaves nothing behind and never changes its input; `sessions` lists no damaged file.
+#[test]
+fn damaged_recordings() {
+    let dir = tempfile::tempdir().unwrap();
+    let intact = dir.path().join("intact.mcap");
+    let total = chunked_recording(&intact);
+    let bytes = std::fs::read(&intact).unwrap();
+    let damaged_dir = dir.path().join("damaged");
+    std::fs::create_dir(&damaged_dir).unwrap();
+    let mut salvaged_some = 0;
+    for k in 0..40 {
+        let at = 8 + (bytes.len() - 40) * k / 40;
+        let mut damaged = bytes.clone();
+        for b in &mut damaged[at..at + 16] {
+            *b ^= 0xA5;
+        }
+        let path = damaged_dir.join(format!("d{k:02}.mcap"));
+        std::fs::write(&path, &damaged).unwrap();
+        let p = path.to_string_lossy().into_owned();
+        let info = exited(&gait(&["info", &p]));
+        let out = dir.path().join(format!("r{k:02}.mcap"));
+        let recovered = gait(&["recover", &p, "-o", &out.to_string_lossy()]);
+        let said = exited(&recovered);
+        assert_eq!(
+            std::fs::read(&path).unwrap(),
+            damaged,
+            "{k}: the input changed"
+        );
+        if recovered.status.success() {
+            let n = read_independently(&out).len() as u64;
+            assert!(n > 0 && n <= total, "{k}: {n}");
+            // Damage in a chunk loses that chunk only (8 KiB of ~1 MB).
+            if info.contains("CRC") || said.contains("lost:") {
+                assert!(n + total / 4 >= total, "{k}: {n} of {total}:\n{said}");
+            }
+            salvaged_some += 1;
+        } else {
+            no_output(&out);
+        }
+    }
+    assert!(salvaged_some >= 36, "{salvaged_some} of 40 recovered");
+    // A damaged chunk: info and replay say so and how to recover.
+    let mut damaged = bytes.clone();
+    let middle = bytes.len() / 2;
+    for b in &mut damaged[middle..middle + 16] {
+        *b ^= 0xA5;
+    }
+    let d = dir.path().join("middle.mcap");
+    std::fs::write(&d, &damaged).unwrap();
+    for command in ["info", "replay"] {
+        assert_clean_failure(&gait(&[command, &d.to_string_lossy()]), "gait recover");
+    }
+    // The catalogue lists the intact file only, and names every damaged one.
+    std::fs::copy(&intact, damaged_dir.join("intact.mcap")).unwrap();
+    let out = gait(&["sessions", &damaged_dir.to_string_lossy(), "--json"]);
+    let all = exited(&out);
+    assert!(out.status.success(), "{all}");
+    let listed: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let files: Vec<&str> = listed
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|s| s["file"].as_str().unwrap())
+        .collect();
+    assert_eq!(files, ["intact.mcap"], "{all}");
+    assert!(
+        String::from_utf8_lossy(&out.stderr)
+            .matches("not catalogued")
+            .count()
+            >= 38,
+        "{all}"
+    );
+}

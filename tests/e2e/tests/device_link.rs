@@ -89,7 +89,14 @@ fn faulty_bluetooth_link_loses_only_what_it_must_and_counts_it() {
         seconds,
     );
     let t = &run.truth;
-    assert_eq!(t["disconnects"].as_u64(), Some(3));
+    // The link went down every `disconnect_every` seconds (one at the very end may or may not
+    // fall inside the run).
+    let outages = (seconds / disconnect_every.parse::<f64>().unwrap()) as u64;
+    let disconnects = t["disconnects"].as_u64().unwrap();
+    assert!(
+        (outages.max(1) - 1..=outages).contains(&disconnects) && disconnects > 0,
+        "{disconnects} disconnects in {seconds} s"
+    );
     let first = t["first_streamed"].as_u64().unwrap();
     let last = t["last_streamed"].as_u64().unwrap();
     let not_sent = list(&t["not_sent"]);
@@ -134,8 +141,11 @@ fn faulty_bluetooth_link_loses_only_what_it_must_and_counts_it() {
     );
     assert_eq!(run.bridge_status.sequence_gaps, expected_lost);
     assert!(run.bridge_status.counters["crc_errors"] > 0.0);
-    // Three disconnects, and the end of the simulator.
-    assert_eq!(run.bridge_status.counters["reconnects"] as u64, 4);
+    // Every disconnect, and the end of the simulator.
+    assert_eq!(
+        run.bridge_status.counters["reconnects"] as u64,
+        disconnects + 1
+    );
 
     // Sample times: within 1 ms of the simulator's clock, never the bursty receive time.
     let t0 = t["t0_unix_ns"].as_u64().unwrap() as f64;

@@ -35,7 +35,7 @@ fn write_finish_read_back() {
     let r = Recording::open(&path).unwrap();
     let summary = r.summary().unwrap();
     assert_eq!(summary.stats.unwrap().message_count, 1000);
-    let all: Vec<_> = r.messages().unwrap().collect::<Result<_, _>>().unwrap();
+    let all: Vec<_> = r.messages().unwrap();
     assert_eq!(all.len(), 1000);
     assert_eq!(all[7].data, imu(7));
     assert_eq!(all[7].log_time, 1_007);
@@ -93,7 +93,7 @@ fn killed_writer_is_recovered_up_to_last_flush() {
     assert_eq!(rec.messages, 500);
     assert_eq!(rec.metadata_records, 1);
     let r = Recording::open(&out).unwrap();
-    let seqs: Vec<u32> = r.messages().unwrap().map(|m| m.unwrap().sequence).collect();
+    let seqs: Vec<u32> = r.messages().unwrap().iter().map(|m| m.sequence).collect();
     assert_eq!(seqs, (0..500).collect::<Vec<_>>());
     assert_eq!(r.metadata().unwrap()["session"]["id"], "s2");
 }
@@ -123,7 +123,7 @@ fn recovery_never_writes_its_input() {
     let rec = recover(&part, &path, false).unwrap();
     assert_eq!(rec.messages, 300);
     assert_eq!(std::fs::read(&part).unwrap(), before);
-    let n = Recording::open(&path).unwrap().messages().unwrap().count();
+    let n = Recording::open(&path).unwrap().messages().unwrap().len();
     assert_eq!(n, 300);
     for overwrite in [false, true] {
         let err = recover(&part, &part, overwrite).unwrap_err();
