@@ -145,7 +145,7 @@ fn analyze_json(
         let read =
             gait_io::stream_arrays(&samples.arrays(), axes.as_ref(), |s| pipeline.push(s.imu))?;
         let mut analysis = pipeline.finish();
-        analysis.time_origin_s = read.time_origin_s;
+        analysis.read_from(&read);
         let file = analysis_file(&analysis, Path::new(""), &config);
         Ok(serde_json::to_string(&file)?)
     })

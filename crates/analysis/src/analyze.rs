@@ -166,7 +166,7 @@ pub fn analyze_file_with(
     };
     bar.finish_and_clear();
     let mut analysis = pipeline.finish();
-    analysis.time_origin_s = read.time_origin_s;
+    analysis.read_from(&read);
     Ok(analysis)
 }
 
@@ -251,7 +251,7 @@ pub fn analysis_file(a: &Analysis, input: &Path, config: &AnalysisConfig) -> Ana
             interpolated_samples: a.detector.interpolated_samples,
             long_gaps: a.detector.long_gaps,
             max_gap_s: config.detector.max_gap_s,
-            skipped_samples: a.detector.skipped_non_finite,
+            skipped_samples: a.detector.skipped_non_finite + a.input_skipped,
         },
         left_out_bouts: LeftOutBouts {
             implausible_excursion: a.estimator.implausible_excursion_bouts,
@@ -688,6 +688,7 @@ pub fn run(args: &AnalyzeArgs) -> anyhow::Result<String> {
         write_tables(&analysis, &config, dir)?;
     }
     let mut out = table(&analysis);
+    out.push_str(&analysis.input_skipped_text);
     let c = analysis.detector;
     if c.interpolated_samples > 0 || c.long_gaps > 0 {
         out.push_str(&format!(

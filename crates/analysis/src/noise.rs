@@ -79,7 +79,7 @@ pub fn read_series(input: &Path) -> anyhow::Result<(Vec<Series>, Vec<f64>)> {
     // Any rate: a long static log for an Allan deviation may be decimated (e.g. to 1 Hz).
     let mut reader = gait_io::CsvReader::new(std::io::BufReader::with_capacity(1 << 20, file))
         .with_context(|| input.display().to_string())?
-        .without_rate_check();
+        .allowing_slow_rates();
     let has_mag = reader.has_magnetometer();
     let names = [
         ("acc_x_mps2", "m/s^2"),
@@ -123,6 +123,13 @@ pub fn read_series(input: &Path) -> anyhow::Result<(Vec<Series>, Vec<f64>)> {
             "{}: {} row(s) with NaN or infinite values; a noise characterisation needs a gap-free record",
             input.display(),
             reader.skipped_non_finite
+        );
+    }
+    if let Some(first) = reader.first_out_of_range {
+        bail!(
+            "{}: {} row(s) with a value beyond any sensor's range (the first: {first}); a noise characterisation needs a gap-free record",
+            input.display(),
+            reader.skipped_out_of_range
         );
     }
     Ok((series, t))
@@ -191,6 +198,27 @@ fn read_recording(input: &Path) -> anyhow::Result<(Vec<Series>, Vec<f64>)> {
             "{}: no gait.v1.ImuRaw or gait.v1.ImuCalibrated messages",
             input.display()
         );
+    }
+    // As for a CSV: one damaged message would wreck every Allan deviation.
+    for (k, axis) in series.iter().enumerate() {
+        let limit = if k < 3 {
+            gait_io::csv::MAX_ABS_ACC_MPS2
+        } else {
+            gait_io::csv::MAX_ABS_GYR_RADPS
+        };
+        if let Some(i) = axis
+            .values
+            .iter()
+            .position(|v| v.is_nan() || v.abs() > limit)
+        {
+            bail!(
+                "{}: message {i} (in time order) has {} = {:e} {}, NaN or beyond any sensor's range; a noise characterisation needs a gap-free record",
+                input.display(),
+                axis.name,
+                axis.values[i],
+                axis.unit
+            );
+        }
     }
     Ok((series, t))
 }

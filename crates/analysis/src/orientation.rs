@@ -150,7 +150,7 @@ pub fn run(args: &OrientationArgs) -> anyhow::Result<String> {
     }
     gait_io::write_output(&args.csv, |w| Ok(w.write_all(text.as_bytes())?))?;
     Ok(format!(
-        "{} samples -> {} ({}{}{}; {} non-finite rows skipped)",
+        "{} samples -> {} ({}{}{}; {} non-finite rows skipped, {} beyond any sensor's range)",
         estimates.len(),
         args.csv.display(),
         config.algorithm.name(),
@@ -160,7 +160,8 @@ pub fn run(args: &OrientationArgs) -> anyhow::Result<String> {
         } else {
             ""
         },
-        input.skipped_non_finite
+        input.skipped_non_finite,
+        input.skipped_out_of_range
     ))
 }
 

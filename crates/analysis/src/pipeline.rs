@@ -36,9 +36,21 @@ pub struct Analysis {
     pub detector: DetectorCounters,
     /// Bouts of contacts the parameter estimator left out, by reason.
     pub estimator: EstimatorCounters,
+    /// Samples the input held that its reader left out (non-finite, beyond any sensor's range,
+    /// without a time stamp), and the same in words for the printed summary.
+    pub input_skipped: u64,
+    #[serde(skip)]
+    pub input_skipped_text: String,
 }
 
 impl Analysis {
+    /// What the input's reader said: where its time starts and what it left out.
+    pub fn read_from(&mut self, read: &gait_io::InputSummary) {
+        self.time_origin_s = read.time_origin_s;
+        self.input_skipped = read.skipped();
+        self.input_skipped_text = read.skipped_text();
+    }
+
     /// The turns overlapping `from`–`to` (`touching`: sharing an end counts). Turns come in time
     /// order and do not overlap each other, so two binary searches find them: a week of steps
     /// against a week of turns stays fast.

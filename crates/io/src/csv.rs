@@ -39,6 +39,63 @@ pub enum CsvError {
     Units(String),
 }
 
+/// No body-worn IMU measures beyond these (the widest accelerometers ±400 g, gyroscopes
+/// ±4000 °/s, magnetometers ±5000 µT) by a wide margin: a value beyond one is a damaged row or
+/// a wrong unit, skipped and counted, never fed to a filter it would wreck.
+pub const MAX_ABS_ACC_MPS2: f64 = 1e4;
+pub const MAX_ABS_GYR_RADPS: f64 = 500.0;
+pub const MAX_ABS_MAG_UT: f64 = 1e5;
+/// A time in seconds beyond this is not one (Unix time in seconds reaches it in the year 2286).
+pub const MAX_ABS_T_S: f64 = 1e10;
+
+/// A value beyond any sensor's range: where it was (a CSV line, a sample index), its column.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct OutOfRange {
+    /// "line" or "sample".
+    pub place: &'static str,
+    pub at: u64,
+    pub column: &'static str,
+    pub value: f64,
+}
+
+impl std::fmt::Display for OutOfRange {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "{} {}: {} = {:e}",
+            self.place, self.at, self.column, self.value
+        )
+    }
+}
+
+/// The first value of a sample beyond any sensor's range, by column name.
+pub fn out_of_range(
+    acc: &[f64; 3],
+    gyr: &[f64; 3],
+    mag: Option<&[f64; 3]>,
+) -> Option<(&'static str, f64)> {
+    const ACC: [&str; 3] = ["acc_x_mps2", "acc_y_mps2", "acc_z_mps2"];
+    const GYR: [&str; 3] = ["gyr_x_rads", "gyr_y_rads", "gyr_z_rads"];
+    const MAG: [&str; 3] = ["mag_x_ut", "mag_y_ut", "mag_z_ut"];
+    let beyond = |names: [&'static str; 3], v: &[f64; 3], limit: f64| {
+        names
+            .into_iter()
+            .zip(v)
+            .find(|(_, x)| x.abs() > limit)
+            .map(|(n, x)| (n, *x))
+    };
+    beyond(ACC, acc, MAX_ABS_ACC_MPS2)
+        .or_else(|| beyond(GYR, gyr, MAX_ABS_GYR_RADPS))
+        .or_else(|| mag.and_then(|m| beyond(MAG, m, MAX_ABS_MAG_UT)))
+}
+
+/// A time that is not one in seconds.
+pub fn time_fault(t: f64) -> Option<String> {
+    (t.abs() > MAX_ABS_T_S).then(|| {
+        format!("t_s = {t:e} is not a time in seconds (beyond {MAX_ABS_T_S:e} s, the year 2286 in Unix time); are the times in ms, µs or ns?")
+    })
+}
+
 /// Samples whose median acceleration magnitude decides whether the file is in m/s².
 const UNIT_WINDOW: usize = 1000;
 /// Full scale of the widest common MEMS gyroscopes (±2000 °/s): no body-worn sensor turns
@@ -58,6 +115,8 @@ pub(crate) struct UnitCheck {
     intervals: Vec<f64>,
     last_t: Option<f64>,
     any_rate: bool,
+    /// The longest interval taken (default [`MAX_DT_S`]).
+    slowest_dt_s: Option<f64>,
     decided: bool,
     samples: u64,
     gyro_over_range: u64,
@@ -131,8 +190,8 @@ impl UnitCheck {
         }
         // Body-worn IMUs sample at 5 Hz–5 kHz; a time column in ms, µs or ns steps 10³, 10⁶ or
         // 10⁹ times further.
-        if let Some(dt) =
-            interval.filter(|dt| !self.any_rate && !(MIN_DT_S..=MAX_DT_S).contains(dt))
+        let max_dt = self.slowest_dt_s.unwrap_or(MAX_DT_S);
+        if let Some(dt) = interval.filter(|dt| !self.any_rate && !(MIN_DT_S..=max_dt).contains(dt))
         {
             let unit = if (MIN_DT_S * 1e3..=MAX_DT_S * 1e3).contains(&dt) {
                 "milliseconds: divide by 1000"
@@ -146,8 +205,9 @@ impl UnitCheck {
             // Three significant digits, whatever the magnitude.
             let digits = (2.0 - dt.log10().floor()).clamp(0.0, 12.0) as usize;
             return Err(CsvError::Units(format!(
-                "the first {n} samples are a median {dt:.digits$} apart in t_s, a rate of {:.3} Hz, not a body-worn IMU's 5 Hz–5 kHz: the t_s column looks like {unit} (or, where the command has it, number the samples with --fs HZ)",
-                1.0 / dt
+                "the first {n} samples are a median {dt:.digits$} apart in t_s, a rate of {:.3} Hz, not a body-worn IMU's {:.1} Hz–5 kHz: the t_s column looks like {unit} (or, where the command has it, number the samples with --fs HZ)",
+                1.0 / dt,
+                1.0 / max_dt
             )));
         }
         // The Earth's field is 22–67 µT everywhere; 0.2–0.7 is the same field in gauss.
@@ -207,6 +267,9 @@ pub struct CsvReader<R: Read> {
     units: UnitCheck,
     /// Rows skipped because a value was NaN or infinite.
     pub skipped_non_finite: u64,
+    /// Rows skipped because a value was beyond any sensor's range, and the first of them.
+    pub skipped_out_of_range: u64,
+    pub first_out_of_range: Option<OutOfRange>,
     pub rows: u64,
 }
 
@@ -266,15 +329,16 @@ impl<R: Read> CsvReader<R> {
                 ..UnitCheck::default()
             },
             skipped_non_finite: 0,
+            skipped_out_of_range: 0,
+            first_out_of_range: None,
             rows: 0,
         })
     }
 
-    /// The time column is not checked for a body-worn IMU's rate: the caller numbers the
-    /// samples at a rate of its own (`--fs`), or takes any rate (`gait noise`: Allan deviations
-    /// of long, decimated static logs, e.g. at 1 Hz).
-    pub fn without_rate_check(mut self) -> Self {
-        self.units.any_rate = true;
+    /// Rates down to 0.5 Hz are taken (`gait noise`: Allan deviations of long, decimated static
+    /// logs); times in ms, µs or ns are still found.
+    pub fn allowing_slow_rates(mut self) -> Self {
+        self.units.slowest_dt_s = Some(2.0);
         self
     }
 
@@ -332,6 +396,20 @@ impl<R: Read> CsvReader<R> {
             return Ok(None);
         }
         let t = v[0];
+        if let Some(reason) = time_fault(t) {
+            return Err(CsvError::Malformed { line, reason });
+        }
+        let (acc, gyr) = ([v[1], v[2], v[3]], [v[4], v[5], v[6]]);
+        if let Some((column, value)) = out_of_range(&acc, &gyr, mag.as_ref()) {
+            self.skipped_out_of_range += 1;
+            self.first_out_of_range.get_or_insert(OutOfRange {
+                place: "line",
+                at: line,
+                column,
+                value,
+            });
+            return Ok(None);
+        }
         if let Some(previous) = self.previous_t
             && t <= previous
         {
@@ -340,8 +418,8 @@ impl<R: Read> CsvReader<R> {
         self.previous_t = Some(t);
         Ok(Some(CsvSample {
             t_s: t,
-            acc_mps2: [v[1], v[2], v[3]],
-            gyr_radps: [v[4], v[5], v[6]],
+            acc_mps2: acc,
+            gyr_radps: gyr,
             mag_ut: mag,
             ref_q,
             movement,
@@ -407,6 +485,49 @@ mod tests {
         let n = r.by_ref().filter(|s| s.is_ok()).count();
         assert_eq!(n, 2);
         assert_eq!(r.skipped_non_finite, 1);
+    }
+
+    #[test]
+    fn values_beyond_any_sensor_are_counted_with_line_and_column() {
+        let text = format!(
+            "{HEAD}0,9.8,0,0,0,0,0\n0.01,9.8,1e308,0,0,0,0\n0.02,9.8,0,0,0,0,-600\n0.03,9.8,0,0,0,0,0\n"
+        );
+        let mut r = CsvReader::new(text.as_bytes()).unwrap();
+        let n = r.by_ref().filter(|s| s.is_ok()).count();
+        assert_eq!(n, 2);
+        assert_eq!(r.skipped_out_of_range, 2);
+        let first = r.first_out_of_range.unwrap();
+        assert_eq!(first.to_string(), "line 3: acc_y_mps2 = 1e308");
+    }
+
+    #[test]
+    fn a_time_that_is_no_time_in_seconds_is_an_error_with_its_line() {
+        let err = read(&format!("{HEAD}0,9.8,0,0,0,0,0\n1e308,9.8,0,0,0,0,0\n")).unwrap_err();
+        let text = err.to_string();
+        assert!(
+            text.starts_with("line 3: t_s = 1e308 is not a time in seconds"),
+            "{text}"
+        );
+    }
+
+    #[test]
+    fn slow_rates_still_refuse_milliseconds() {
+        let rows: String = (0..200)
+            .map(|i| format!("{},9.8,0,0,0,0,0\n", i * 10))
+            .collect();
+        let text = format!("{HEAD}{rows}");
+        let reader = CsvReader::new(text.as_bytes())
+            .unwrap()
+            .allowing_slow_rates();
+        let err = reader.collect::<Result<Vec<_>, _>>().unwrap_err();
+        assert!(err.to_string().contains("milliseconds"), "{err}");
+        // One sample a second (a decimated static log) is taken.
+        let rows: String = (0..200).map(|i| format!("{i},9.8,0,0,0,0,0\n")).collect();
+        let text = format!("{HEAD}{rows}");
+        let reader = CsvReader::new(text.as_bytes())
+            .unwrap()
+            .allowing_slow_rates();
+        assert_eq!(reader.collect::<Result<Vec<_>, _>>().unwrap().len(), 200);
     }
 
     #[test]

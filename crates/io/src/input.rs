@@ -13,6 +13,7 @@ pub struct Input {
     pub reference: Vec<Option<Quat>>,
     pub movement: Vec<bool>,
     pub skipped_non_finite: u64,
+    pub skipped_out_of_range: u64,
     pub has_mag: bool,
 }
 
@@ -28,6 +29,7 @@ pub fn read_input(path: &Path, axes: Option<&AxisMap>, fs: Option<f64>) -> anyho
     })?;
     input.has_mag = read.has_mag;
     input.skipped_non_finite = read.skipped_non_finite;
+    input.skipped_out_of_range = read.skipped_out_of_range;
     Ok(input)
 }
 
@@ -46,11 +48,67 @@ pub struct InputSummary {
     pub samples: u64,
     pub has_mag: bool,
     pub skipped_non_finite: u64,
+    /// Samples with a value beyond any sensor's range (skipped), and the first of them.
+    pub skipped_out_of_range: u64,
+    pub first_out_of_range: Option<crate::OutOfRange>,
     /// Messages of a recording without a time stamp (skipped: they cannot be placed).
     pub skipped_unstamped: u64,
     /// The input's own time of its first sample, which the stream puts at t = 0: a CSV's first
     /// `t_s` (0 with `fs`: row 0 is t = 0), a recording's first stamp in Unix seconds.
     pub time_origin_s: f64,
+}
+
+/// Fewer samples than this are no recording of anything (one or two rows of a CSV).
+pub const MIN_SAMPLES: u64 = 3;
+
+impl InputSummary {
+    /// Samples the input held but the stream left out (each counted by its reason).
+    pub fn skipped(&self) -> u64 {
+        self.skipped_non_finite + self.skipped_out_of_range + self.skipped_unstamped
+    }
+
+    /// What was left out, in words, as a line (empty: nothing).
+    pub fn skipped_text(&self) -> String {
+        let mut parts = Vec::new();
+        if self.skipped_non_finite > 0 {
+            parts.push(format!(
+                "{} with a NaN or infinite value",
+                self.skipped_non_finite
+            ));
+        }
+        if self.skipped_out_of_range > 0 {
+            let first = self
+                .first_out_of_range
+                .map(|f| format!(" (the first at {f})"))
+                .unwrap_or_default();
+            parts.push(format!(
+                "{} with a value beyond any sensor's range{first}",
+                self.skipped_out_of_range
+            ));
+        }
+        if self.skipped_unstamped > 0 {
+            parts.push(format!("{} without a time stamp", self.skipped_unstamped));
+        }
+        if parts.is_empty() {
+            String::new()
+        } else {
+            format!("skipped input samples: {}\n", parts.join("; "))
+        }
+    }
+
+    fn check_length(&self, what: &dyn std::fmt::Display) -> anyhow::Result<()> {
+        if self.samples < MIN_SAMPLES {
+            let skipped = match self.skipped() {
+                0 => String::new(),
+                n => format!(" ({n} skipped: {})", self.skipped_text().trim_end()),
+            };
+            bail!(
+                "{what}: {} usable sample(s){skipped}; an analysis needs a recording (at least {MIN_SAMPLES} samples, and seconds of walking to find a step)",
+                self.samples,
+            );
+        }
+        Ok(())
+    }
 }
 
 /// [`read_input`] sample by sample, so memory does not grow with the input's length (a week at
@@ -137,11 +195,32 @@ pub fn stream_input(
                 read.skipped_unstamped += 1;
                 return Ok(());
             };
+            let (acc, gyr) = (v(message.acc_mps2), v(message.gyr_radps));
+            let mag = message.has_mag.then(|| v(message.mag_ut));
+            if !acc
+                .iter()
+                .chain(&gyr)
+                .chain(mag.iter().flatten())
+                .all(|x| x.is_finite())
+            {
+                read.skipped_non_finite += 1;
+                return Ok(());
+            }
+            if let Some((column, value)) = crate::csv::out_of_range(&acc, &gyr, mag.as_ref()) {
+                read.skipped_out_of_range += 1;
+                read.first_out_of_range.get_or_insert(crate::OutOfRange {
+                    place: "message stamped (ns)",
+                    at: stamp,
+                    column,
+                    value,
+                });
+                return Ok(());
+            }
             pending.push(Pending {
                 stamp,
-                acc: v(message.acc_mps2),
-                gyr: v(message.gyr_radps),
-                mag: message.has_mag.then(|| v(message.mag_ut)),
+                acc,
+                gyr,
+                mag,
             });
             if pending.len() >= 2 * WINDOW {
                 emit_sorted(&mut pending, WINDOW, &mut read);
@@ -149,12 +228,13 @@ pub fn stream_input(
             Ok(())
         })?;
         emit_sorted(&mut pending, 0, &mut read);
-        if read.samples == 0 {
+        if read.samples == 0 && read.skipped() == 0 {
             bail!(
                 "{}: no gait.v1.ImuCalibrated messages (record the calibrator's output, or import the CSV with `gait import`)",
                 path.display()
             );
         }
+        read.check_length(&path.display())?;
         return Ok(read);
     }
     // `-`: an IMU CSV on standard input.
@@ -191,10 +271,10 @@ pub fn stream_input(
         emit(sample, &mut read);
     }
     read.skipped_non_finite = reader.skipped_non_finite;
+    read.skipped_out_of_range = reader.skipped_out_of_range;
+    read.first_out_of_range = reader.first_out_of_range;
     read.time_origin_s = origin.unwrap_or(0.0);
-    if read.samples == 0 {
-        bail!("{}: no samples", path.display());
-    }
+    read.check_length(&path.display())?;
     Ok(read)
 }
 
@@ -275,6 +355,19 @@ pub fn stream_arrays(
             read.skipped_non_finite += 1;
             continue;
         }
+        if let Some(reason) = crate::csv::time_fault(t) {
+            return Err(CsvError::Arrays(format!("sample {i}: {reason}")).into());
+        }
+        if let Some((column, value)) = crate::csv::out_of_range(&acc, &gyr, mag.as_ref()) {
+            read.skipped_out_of_range += 1;
+            read.first_out_of_range.get_or_insert(crate::OutOfRange {
+                place: "sample",
+                at: i as u64,
+                column,
+                value,
+            });
+            continue;
+        }
         if let Some(previous) = previous
             && t <= previous
         {
@@ -310,9 +403,7 @@ pub fn stream_arrays(
     }
     units.decide()?;
     read.time_origin_s = origin.unwrap_or(0.0);
-    if read.samples == 0 {
-        bail!("no samples");
-    }
+    read.check_length(&"the arrays")?;
     Ok(read)
 }
 
@@ -425,5 +516,42 @@ mod tests {
         // Numbered rows are at n / fs from row 0.
         let read = stream_input(&path, None, Some(100.0), |_| {}).unwrap();
         assert_eq!(read.time_origin_s, 0.0);
+    }
+
+    #[test]
+    fn one_or_two_rows_are_no_recording() {
+        let dir = tempfile::tempdir().unwrap();
+        let head = "t_s,acc_x_mps2,acc_y_mps2,acc_z_mps2,gyr_x_rads,gyr_y_rads,gyr_z_rads\n";
+        for rows in 1..=2 {
+            let path = dir.path().join(format!("{rows}.imu.csv"));
+            let body: String = (0..rows)
+                .map(|i| format!("0.0{i},0,0,9.81,0,0,0\n"))
+                .collect();
+            std::fs::write(&path, format!("{head}{body}")).unwrap();
+            let err = stream_input(&path, None, None, |_| {}).unwrap_err();
+            assert!(
+                format!("{err:#}").contains(&format!("{rows} usable sample(s)")),
+                "{err:#}"
+            );
+        }
+    }
+
+    #[test]
+    fn skipped_samples_are_said_in_words() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("spike.imu.csv");
+        let mut text =
+            String::from("t_s,acc_x_mps2,acc_y_mps2,acc_z_mps2,gyr_x_rads,gyr_y_rads,gyr_z_rads\n");
+        for i in 0..100 {
+            let acc_z = if i == 40 { "1e308" } else { "9.81" };
+            text.push_str(&format!("{},0,0,{acc_z},0,0,0\n", i as f64 * 0.01));
+        }
+        std::fs::write(&path, text).unwrap();
+        let read = stream_input(&path, None, None, |_| {}).unwrap();
+        assert_eq!((read.samples, read.skipped_out_of_range), (99, 1));
+        assert_eq!(
+            read.skipped_text(),
+            "skipped input samples: 1 with a value beyond any sensor's range (the first at line 42: acc_z_mps2 = 1e308)\n"
+        );
     }
 }

@@ -8,7 +8,7 @@ pub mod input;
 pub mod recording;
 pub mod scan;
 
-pub use csv::{CsvError, CsvReader, CsvSample};
+pub use csv::{CsvError, CsvReader, CsvSample, OutOfRange};
 pub use files::{
     is_stdio, refuse_overwriting_inputs, write_atomically, write_atomically_with, write_output,
 };

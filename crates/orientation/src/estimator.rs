@@ -157,6 +157,9 @@ pub struct EstimatorCounters {
     pub bridged_samples: u64,
     pub acc_rejected: u64,
     pub rest_samples: u64,
+    /// Times the filter's state stopped being finite (values no sensor gives) and it started
+    /// again from the next samples, the diverged sample's estimate dropped.
+    pub filter_restarts: u64,
 }
 
 // One filter per estimator, never moved in a hot loop: size difference is harmless.
@@ -420,6 +423,12 @@ impl OrientationEstimator {
             }
         }
         let q = current(&r.filter, use_mag);
+        if !q.coords.iter().all(|v| v.is_finite()) {
+            // NaN would stay in the filter for ever: start again rather than publish it.
+            self.counters.filter_restarts += 1;
+            self.running = None;
+            return None;
+        }
         let bias = match &r.filter {
             Filter::Mahony(f) => bias + f.bias,
             _ => bias,

@@ -118,6 +118,9 @@ pub struct ImportArgs {
 pub struct ImportSummary {
     pub samples: u64,
     pub skipped_non_finite: u64,
+    /// Rows with a value beyond any sensor's range, and the first of them.
+    pub skipped_out_of_range: u64,
+    pub first_out_of_range: Option<gait_io::OutOfRange>,
     pub duration_s: f64,
     pub sampling_rate_hz: f64,
     pub output: Option<PathBuf>,
@@ -136,6 +139,17 @@ impl std::fmt::Display for ImportSummary {
                 "; {} rows skipped (NaN or infinite values)",
                 self.skipped_non_finite
             )?;
+        }
+        if self.skipped_out_of_range > 0 {
+            write!(
+                f,
+                "; {} rows skipped (a value beyond any sensor's range",
+                self.skipped_out_of_range
+            )?;
+            if let Some(first) = self.first_out_of_range {
+                write!(f, ", the first at {first}")?;
+            }
+            write!(f, ")")?;
         }
         if let Some(path) = &self.output {
             write!(f, " -> {}", path.display())?;
@@ -214,11 +228,17 @@ impl Stats {
         self.last_t = t;
         self.samples += 1;
     }
-    fn summary(&self, skipped: u64, output: Option<PathBuf>) -> ImportSummary {
+    fn summary<R: std::io::Read>(
+        &self,
+        reader: &gait_io::CsvReader<R>,
+        output: Option<PathBuf>,
+    ) -> ImportSummary {
         let duration_s = self.last_t - self.first_t.unwrap_or(0.0);
         ImportSummary {
             samples: self.samples,
-            skipped_non_finite: skipped,
+            skipped_non_finite: reader.skipped_non_finite,
+            skipped_out_of_range: reader.skipped_out_of_range,
+            first_out_of_range: reader.first_out_of_range,
             duration_s,
             sampling_rate_hz: if self.samples > 1 && duration_s > 0.0 {
                 (self.samples - 1) as f64 / duration_s
@@ -264,7 +284,7 @@ pub fn import_to_mcap(
         writer.abandon();
         return Err(e);
     }
-    let summary = stats.summary(reader.skipped_non_finite, Some(output.to_owned()));
+    let summary = stats.summary(&reader, Some(output.to_owned()));
     let mut session = BTreeMap::new();
     session.insert("session_id".to_owned(), uuid::Uuid::new_v4().to_string());
     session.insert("device_id".to_owned(), args.device.clone());
@@ -277,6 +297,10 @@ pub fn import_to_mcap(
     session.insert(
         "skipped_non_finite_rows".to_owned(),
         summary.skipped_non_finite.to_string(),
+    );
+    session.insert(
+        "skipped_out_of_range_rows".to_owned(),
+        summary.skipped_out_of_range.to_string(),
     );
     session.insert(
         "sampling_rate_hz".to_owned(),
@@ -326,5 +350,5 @@ async fn publish(args: &ImportArgs, start_ns: u64) -> anyhow::Result<ImportSumma
     // Let the last messages leave the transmit queue before the session closes.
     tokio::time::sleep(std::time::Duration::from_millis(500)).await;
     let _ = node.close().await;
-    Ok(stats.summary(reader.skipped_non_finite, None))
+    Ok(stats.summary(&reader, None))
 }

@@ -655,3 +655,105 @@ fn damaged_recordings() {
         "{all}"
     );
 }
+
+/// One absurd value never hangs a command nor hides in its output: a time that is no time is an
+/// error naming its line; a value beyond any sensor's range is skipped and said so; one or two
+/// rows are no recording; `noise` refuses a record it cannot characterise.
+#[test]
+fn extreme_values() {
+    let dir = tempfile::tempdir().unwrap();
+    let (header, rows) = csv_rows(&repo().join("recordings/lab-walk.imu.csv"));
+    let write = |name: &str, rows: &[Vec<f64>]| {
+        let path = dir.path().join(name);
+        let mut text = format!("{header}\n");
+        for r in rows {
+            let line: Vec<String> = r.iter().map(|v| format!("{v:e}")).collect();
+            text += &(line.join(",") + "\n");
+        }
+        std::fs::write(&path, text).unwrap();
+        path.to_string_lossy().into_owned()
+    };
+    let json = dir.path().join("gait.json");
+    let json_arg = json.to_string_lossy().into_owned();
+    let html = dir.path().join("report.html");
+    let html_arg = html.to_string_lossy().into_owned();
+    let quats = dir.path().join("q.csv");
+    let quats_arg = quats.to_string_lossy().into_owned();
+    let noise = dir.path().join("noise.json");
+    let noise_arg = noise.to_string_lossy().into_owned();
+
+    // t_s = 1e308 in row 500 (line 502).
+    let mut far = rows.clone();
+    far[500][0] = 1e308;
+    let far = write("far.imu.csv", &far);
+    for args in [
+        vec!["analyze", &far, "--json", &json_arg],
+        vec!["report", &far, "-o", &html_arg],
+        vec!["orientation", &far, "--csv", &quats_arg],
+    ] {
+        assert_clean_failure(
+            &gait(&args),
+            "line 502: t_s = 1e308 is not a time in seconds",
+        );
+    }
+    no_output(&json);
+    no_output(&html);
+    no_output(&quats);
+
+    // One acceleration of 1e308 m/s²: skipped, and the output says so.
+    let mut spike = rows.clone();
+    spike[500][3] = 1e308;
+    let spike = write("spike.imu.csv", &spike);
+    let out = gait(&["analyze", &spike, "--json", &json_arg]);
+    assert!(out.status.success(), "{}", text(&out));
+    assert!(
+        text(&out).contains(
+            "skipped input samples: 1 with a value beyond any sensor's range (the first at line 502: acc_z_mps2 = 1e308)"
+        ),
+        "{}",
+        text(&out)
+    );
+    let file: serde_json::Value = serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
+    assert_eq!(file["input_gaps"]["skipped_samples"], 1);
+    // The walk is still found around the one lost sample.
+    assert!(
+        file["bouts"].as_array().is_some_and(|b| !b.is_empty()),
+        "{file}"
+    );
+    let out = gait(&["orientation", &spike, "--csv", &quats_arg]);
+    assert!(out.status.success(), "{}", text(&out));
+    assert!(
+        text(&out).contains("1 beyond any sensor's range"),
+        "{}",
+        text(&out)
+    );
+    let q = std::fs::read_to_string(&quats).unwrap();
+    assert!(!q.to_lowercase().contains("nan"), "NaN quaternions");
+    assert_eq!(q.lines().count(), rows.len());
+    let out = gait(&["noise", &spike, "--json", &noise_arg]);
+    assert_clean_failure(&out, "beyond any sensor's range (the first: line 502");
+    no_output(&noise);
+
+    // One and two rows.
+    std::fs::remove_file(&json).unwrap();
+    for n in 1..=2 {
+        let short = write(&format!("short{n}.imu.csv"), &rows[..n]);
+        let out = gait(&["analyze", &short, "--json", &json_arg]);
+        assert_clean_failure(&out, &format!("{n} usable sample(s)"));
+        no_output(&json);
+    }
+
+    // Time stamps in milliseconds: noise refuses them too.
+    let ms: Vec<Vec<f64>> = rows
+        .iter()
+        .map(|r| {
+            let mut r = r.clone();
+            r[0] *= 1000.0;
+            r
+        })
+        .collect();
+    let ms = write("ms.imu.csv", &ms);
+    let out = gait(&["noise", &ms, "--json", &noise_arg]);
+    assert_clean_failure(&out, "looks like milliseconds");
+    no_output(&noise);
+}

@@ -259,9 +259,11 @@ impl EventDetector {
             self.t0 = Some(s.t_s);
             self.next_s = s.t_s;
         }
-        if let (Some(fs), Some((lt, lav, lyaw))) = (self.fs, last) {
+        // A long gap is cut also before the rate is known: otherwise the hops over it (a time
+        // stamp years ahead) would take minutes.
+        if let Some((lt, lav, lyaw)) = last {
             let gap = s.t_s - lt;
-            let missing = (gap * fs).round() as u64;
+            let missing = self.fs.map_or(0, |fs| (gap * fs).round() as u64);
             if gap > self.p.max_gap_s {
                 // Nothing to see across it: what came before is decided with the samples there
                 // are, and the stream starts again here.
