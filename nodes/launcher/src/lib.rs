@@ -5,10 +5,12 @@ pub mod spec;
 
 use std::path::{Path, PathBuf};
 use std::process::Stdio;
+use std::sync::Arc;
 use std::time::Duration;
 
 use anyhow::{Context, bail};
 use gait_runtime::{BusArgs, Role, bus_config};
+use gait_schemas::v1::StatusLevel;
 use nix::sys::signal::{Signal, kill};
 use nix::unistd::Pid;
 use tokio::io::{AsyncBufReadExt, BufReader};
@@ -227,6 +229,13 @@ fn connect_endpoints(listen: &[String]) -> Vec<String> {
         .collect()
 }
 
+/// How the launcher's nodes reach its router: its endpoints and, when it has one, its config file
+/// (the credentials and certificates it asks of its clients).
+struct NodeBus {
+    connect: String,
+    config: Option<PathBuf>,
+}
+
 enum Event {
     Exited {
         index: usize,
@@ -276,8 +285,17 @@ pub async fn run(args: LaunchArgs) -> anyhow::Result<()> {
     if router_args.zenoh_config.is_none() {
         router_args.zenoh_config = launch.router.config.clone();
     }
-    let listen = router_args.listen_endpoints();
-    let router = zenoh::open(bus_config(&router_args, Role::Router)?)
+    let router_config = bus_config(&router_args, Role::Router)?;
+    let listen = gait_runtime::router_listen_endpoints(&router_config);
+    // The nodes get the router's config file too: the credentials and certificates it asks for.
+    let node_config = match &router_args.zenoh_config {
+        Some(path) => Some(
+            std::fs::canonicalize(path)
+                .with_context(|| format!("cannot read the Zenoh config {}", path.display()))?,
+        ),
+        None => None,
+    };
+    let router = zenoh::open(router_config)
         .await
         .map_err(|e| {
             anyhow::anyhow!(
@@ -286,8 +304,23 @@ pub async fn run(args: LaunchArgs) -> anyhow::Result<()> {
             )
         })?;
     tracing::info!("router listening on {}", listen.join(","));
-    let connect = connect_endpoints(&listen).join(",");
+    let bus = NodeBus {
+        connect: connect_endpoints(&listen).join(","),
+        config: node_config,
+    };
 
+    // The launcher's own status on the bus (`gait/<device>/status/launcher`, 1 Hz): every
+    // node's restarts and last exit, so a restart shows in the recording and in Foxglove, not
+    // only on the launcher's terminal.
+    let supervision = Arc::new(gait_runtime::Counters::default());
+    supervision.report(StatusLevel::Ok, "all nodes running");
+    let _status = gait_runtime::StatusTask::on_session(
+        &router,
+        &launch.device,
+        "launcher",
+        supervision.clone(),
+    )
+    .await?;
     let (events_tx, mut events) = mpsc::unbounded_channel::<Event>();
     {
         let tx = events_tx.clone();
@@ -316,7 +349,7 @@ pub async fn run(args: LaunchArgs) -> anyhow::Result<()> {
             &launch,
             node,
             &bins[index],
-            &connect,
+            &bus,
             &launch_file,
             index,
             &events_tx,
@@ -336,7 +369,7 @@ pub async fn run(args: LaunchArgs) -> anyhow::Result<()> {
                 }
                 Some(event) = events.recv() => {
                     // A node ended (or Ctrl-C) while we waited: handle it below like any event.
-                    if let Some(reason) = handle(event, &launch, &bins, &connect, &launch_file, &mut running, &events_tx).await {
+                    if let Some(reason) = handle(event, &launch, &bins, &bus, &launch_file, &mut running, &events_tx, &supervision).await {
                         failure = reason.err();
                         stop_all(&mut running, &mut events, &launch, args.stop_timeout).await;
                         let _ = router.close().await;
@@ -352,10 +385,11 @@ pub async fn run(args: LaunchArgs) -> anyhow::Result<()> {
             event,
             &launch,
             &bins,
-            &connect,
+            &bus,
             &launch_file,
             &mut running,
             &events_tx,
+            &supervision,
         )
         .await
         {
@@ -368,6 +402,23 @@ pub async fn run(args: LaunchArgs) -> anyhow::Result<()> {
     finish(failure)
 }
 
+/// A node's exit as a number for the status: its exit code, or minus the signal that ended it.
+fn exit_number(code: &str) -> Option<f64> {
+    let digits = |s: &str| {
+        s.chars()
+            .skip_while(|c| !c.is_ascii_digit())
+            .take_while(|c| c.is_ascii_digit())
+            .collect::<String>()
+            .parse::<f64>()
+            .ok()
+    };
+    if code.contains("signal") {
+        digits(code).map(|n| -n)
+    } else {
+        digits(code)
+    }
+}
+
 fn finish(failure: Option<String>) -> anyhow::Result<()> {
     match failure {
         Some(f) => bail!("{f}"),
@@ -376,14 +427,17 @@ fn finish(failure: Option<String>) -> anyhow::Result<()> {
 }
 
 /// Reacts to an event; `Some(Ok)` = stop everything normally, `Some(Err)` = stop with a failure.
+// The launcher's whole state, passed as it is rather than bundled for this one function.
+#[allow(clippy::too_many_arguments)]
 async fn handle(
     event: Event,
     launch: &LaunchFile,
     bins: &[PathBuf],
-    connect: &str,
+    bus: &NodeBus,
     launch_file: &Path,
     running: &mut [Running],
     events: &mpsc::UnboundedSender<Event>,
+    supervision: &gait_runtime::Counters,
 ) -> Option<Result<(), String>> {
     let (index, success, code) = match event {
         Event::Signal => return Some(Ok(())),
@@ -400,8 +454,23 @@ async fn handle(
         Restart::OnFailure => !success,
         Restart::Always => true,
     };
+    if let Some(number) = exit_number(&code) {
+        supervision.set(&format!("last_exit.{}", node.id), number);
+    }
     if restart && running[index].restarts < node.max_restarts {
         running[index].restarts += 1;
+        supervision.set(
+            &format!("restarts.{}", node.id),
+            running[index].restarts as f64,
+        );
+        supervision.count("restarts", 1.0);
+        supervision.report(
+            StatusLevel::Warn,
+            format!(
+                "node `{}` exited ({code}); restart {}/{}",
+                node.id, running[index].restarts, node.max_restarts
+            ),
+        );
         tracing::warn!(
             "node `{}` exited ({code}); restart {}/{} in {:.1} s",
             node.id,
@@ -410,15 +479,7 @@ async fn handle(
             node.restart_delay_s
         );
         tokio::time::sleep(Duration::from_secs_f64(node.restart_delay_s)).await;
-        match spawn(
-            launch,
-            node,
-            &bins[index],
-            connect,
-            launch_file,
-            index,
-            events,
-        ) {
+        match spawn(launch, node, &bins[index], bus, launch_file, index, events) {
             Ok(pid) => running[index].pid = Some(pid),
             Err(e) => {
                 return Some(Err(format!(
@@ -446,7 +507,7 @@ fn spawn(
     launch: &LaunchFile,
     node: &NodeSpec,
     bin: &Path,
-    connect: &str,
+    bus: &NodeBus,
     launch_file: &Path,
     index: usize,
     events: &mpsc::UnboundedSender<Event>,
@@ -455,9 +516,10 @@ fn spawn(
     command
         .args(node.command_args())
         .envs(&node.env)
-        .env("GAIT_ZENOH_CONNECT", connect)
+        .env("GAIT_ZENOH_CONNECT", &bus.connect)
         .env_remove("GAIT_ZENOH_LISTEN")
         .env_remove("GAIT_ZENOH_CONFIG")
+        .envs(bus.config.iter().map(|c| ("GAIT_ZENOH_CONFIG", c)))
         .env(
             "GAIT_DEVICE",
             node.device.as_deref().unwrap_or(&launch.device),
@@ -550,5 +612,17 @@ async fn stop_all(
                 }
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn exits_as_numbers() {
+        assert_eq!(exit_number("exit status: 3"), Some(3.0));
+        assert_eq!(exit_number("signal: 9 (SIGKILL)"), Some(-9.0));
+        assert_eq!(exit_number("No such process"), None);
     }
 }

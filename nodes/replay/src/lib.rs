@@ -135,13 +135,16 @@ impl Selection {
     /// counted from the first message of the recording.
     pub fn pick(&self, mut messages: Vec<RecordedMessage>) -> Vec<RecordedMessage> {
         let first = messages.iter().map(|m| m.log_time).min().unwrap_or(0);
-        let from = first.saturating_add(self.start_ns);
-        let until = self.duration_ns.map(|d| from.saturating_add(d));
-        messages.retain(|m| {
-            self.wants(&m.topic) && m.log_time >= from && until.is_none_or(|u| m.log_time < u)
-        });
+        messages.retain(|m| self.keeps(&m.topic, m.log_time, first));
         messages.sort_by_key(|m| m.log_time);
         messages
+    }
+
+    /// Whether a message is replayed, `first` being the recording's first log time.
+    pub fn keeps(&self, topic: &str, log_time: u64, first: u64) -> bool {
+        let from = first.saturating_add(self.start_ns);
+        let until = self.duration_ns.map(|d| from.saturating_add(d));
+        log_time >= from && until.is_none_or(|u| log_time < u) && self.wants(topic)
     }
 
     /// The key a recorded topic is published under.
@@ -196,11 +199,36 @@ pub async fn run(args: ReplayArgs) -> anyhow::Result<ReplayOutcome> {
             passes: 0,
         });
     }
-    let all: Vec<RecordedMessage> = recording
-        .messages()
+    // A replay streams its file (memory does not grow with the recording): the summary names
+    // the topics and where time starts; the messages come from a reader thread per pass.
+    let stats = summary.stats.clone().unwrap_or_default();
+    let mut wanted: Vec<(String, String)> = summary
+        .channels
+        .iter()
+        .filter(|(id, c)| {
+            selection.wants(&c.topic) && stats.channel_message_counts.get(id).is_none_or(|n| *n > 0)
+        })
+        .map(|(_, c)| (c.topic.clone(), c.schema.clone()))
+        .collect();
+    wanted.sort();
+    wanted.dedup();
+    if wanted.is_empty() || stats.message_count == 0 {
+        bail!(
+            "nothing to replay: no message of {} matches the topics",
+            args.file.display()
+        );
+    }
+    let first = stats.message_start_time;
+    // One pass that keeps nothing: a damaged file is refused (with what to do) before anything
+    // is published, and so is a time window with nothing in it.
+    let mut chosen = 0u64;
+    recording
+        .visit(|m| {
+            chosen += u64::from(selection.keeps(m.topic, m.log_time, first));
+            Ok(())
+        })
         .with_context(|| format!("reading {}", args.file.display()))?;
-    let messages = selection.pick(all);
-    if messages.is_empty() {
+    if chosen == 0 {
         bail!(
             "nothing to replay: no message of {} matches the topics and time window",
             args.file.display()
@@ -209,12 +237,10 @@ pub async fn run(args: ReplayArgs) -> anyhow::Result<ReplayOutcome> {
 
     let node = Node::open(&args.name, &args.device, &args.bus).await?;
     let mut publishers: HashMap<String, RawPublisher> = HashMap::new();
-    for m in &messages {
-        if !publishers.contains_key(&m.topic) {
-            let key = selection.key_for(&m.topic);
-            let p = node.raw_publisher(&key, &m.schema_name).await?;
-            publishers.insert(m.topic.clone(), p);
-        }
+    for (topic, schema) in &wanted {
+        let key = selection.key_for(topic);
+        let p = node.raw_publisher(&key, schema).await?;
+        publishers.insert(topic.clone(), p);
     }
     let status = node.start_status().await?;
     wait_for_subscribers(&publishers, args.wait_for_subscribers).await?;
@@ -223,8 +249,7 @@ pub async fn run(args: ReplayArgs) -> anyhow::Result<ReplayOutcome> {
         format!("replaying {}", args.file.display()),
     );
     tracing::info!(
-        "replaying {} messages of {} topic(s) from {} at rate {}",
-        messages.len(),
+        "replaying {} topic(s) from {} at rate {}",
         publishers.len(),
         args.file.display(),
         args.rate
@@ -241,25 +266,43 @@ pub async fn run(args: ReplayArgs) -> anyhow::Result<ReplayOutcome> {
     let bar =
         if args.rate == 0.0 && !args.repeat && std::io::IsTerminal::is_terminal(&std::io::stderr())
         {
-            indicatif::ProgressBar::new(messages.len() as u64)
+            indicatif::ProgressBar::new(chosen)
         } else {
             indicatif::ProgressBar::hidden()
         };
     'passes: loop {
         pacer.restart();
-        for (i, m) in messages.iter().enumerate() {
-            if i % 4096 == 0 {
-                bar.set_position(i as u64);
+        let (mut messages, reader) = stream(&args.file, &selection, first);
+        let mut i = 0u64;
+        loop {
+            let m = tokio::select! {
+                biased;
+                _ = &mut shutdown => break 'passes,
+                m = messages.recv() => m,
+            };
+            let Some(m) = m else { break };
+            if i.is_multiple_of(4096) {
+                bar.set_position(i);
             }
+            i += 1;
             tokio::select! {
                 biased;
                 _ = &mut shutdown => break 'passes,
                 _ = pacer.wait(m.log_time) => {}
             }
             if let Some(p) = publishers.get(&m.topic) {
-                p.put(m.data.clone()).await?;
+                p.put(m.data).await?;
                 outcome.messages += 1;
             }
+        }
+        match reader.join() {
+            Ok(Ok(0)) => bail!(
+                "nothing to replay: no message of {} matches the topics and time window",
+                args.file.display()
+            ),
+            Ok(Ok(_)) => {}
+            Ok(Err(e)) => return Err(e.context(format!("reading {}", args.file.display()))),
+            Err(_) => bail!("the reader of {} failed", args.file.display()),
         }
         outcome.passes += 1;
         bar.finish_and_clear();
@@ -273,6 +316,81 @@ pub async fn run(args: ReplayArgs) -> anyhow::Result<ReplayOutcome> {
     drop(publishers);
     let _ = node.close().await;
     Ok(outcome)
+}
+
+/// Messages a reader keeps in hand to put them in log-time order (a recording's messages are
+/// written in the order they arrived: a few out of order at most).
+const ORDER_WINDOW: usize = 8192;
+
+/// A message keyed by log time, then file order.
+struct InOrder(u64, u64, RecordedMessage);
+
+impl PartialEq for InOrder {
+    fn eq(&self, other: &Self) -> bool {
+        (self.0, self.1) == (other.0, other.1)
+    }
+}
+impl Eq for InOrder {}
+impl PartialOrd for InOrder {
+    fn partial_cmp(&self, other: &Self) -> Option<std::cmp::Ordering> {
+        Some(self.cmp(other))
+    }
+}
+impl Ord for InOrder {
+    fn cmp(&self, other: &Self) -> std::cmp::Ordering {
+        (self.0, self.1).cmp(&(other.0, other.1))
+    }
+}
+
+/// One pass over the file: the messages [`Selection::keeps`], in log-time order, from a reader
+/// thread through a bounded channel (it waits while the replay paces them). The thread returns
+/// how many it sent; it stops when the receiver is dropped.
+fn stream(
+    path: &std::path::Path,
+    selection: &Selection,
+    first: u64,
+) -> (
+    tokio::sync::mpsc::Receiver<RecordedMessage>,
+    std::thread::JoinHandle<anyhow::Result<u64>>,
+) {
+    let (tx, rx) = tokio::sync::mpsc::channel(ORDER_WINDOW);
+    let (path, selection) = (path.to_owned(), selection.clone());
+    let reader = std::thread::spawn(move || -> anyhow::Result<u64> {
+        let recording = Recording::open(&path)?;
+        let mut window = std::collections::BinaryHeap::new();
+        let (mut index, mut sent) = (0u64, 0u64);
+        let mut send = |m: RecordedMessage| {
+            sent += 1;
+            tx.blocking_send(m)
+                .map_err(|_| anyhow::anyhow!("the replay stopped"))
+        };
+        recording.visit(|m| {
+            if !selection.keeps(m.topic, m.log_time, first) {
+                return Ok(());
+            }
+            let owned = RecordedMessage {
+                topic: m.topic.to_owned(),
+                schema_name: m.schema.to_owned(),
+                sequence: m.sequence,
+                log_time: m.log_time,
+                publish_time: m.publish_time,
+                data: m.data.to_vec(),
+            };
+            window.push(std::cmp::Reverse(InOrder(m.log_time, index, owned)));
+            index += 1;
+            if window.len() > ORDER_WINDOW
+                && let Some(std::cmp::Reverse(InOrder(_, _, next))) = window.pop()
+            {
+                send(next)?;
+            }
+            Ok(())
+        })?;
+        while let Some(std::cmp::Reverse(InOrder(_, _, next))) = window.pop() {
+            send(next)?;
+        }
+        Ok(sent)
+    });
+    (rx, reader)
 }
 
 async fn wait_for_subscribers(

@@ -124,6 +124,9 @@ impl RawPublisher {
 #[derive(Debug, Default)]
 pub struct SequenceTracker {
     next: HashMap<String, u64>,
+    /// Times a key's sequence went back (its publisher restarted: what it did not compute while
+    /// it was down is lost upstream, and the restart must show).
+    pub resets: u64,
 }
 
 impl SequenceTracker {
@@ -131,6 +134,11 @@ impl SequenceTracker {
     pub fn observe(&mut self, key: &str, seq: u64) -> u64 {
         let missing = match self.next.get(key) {
             Some(&expected) if seq > expected => seq - expected,
+            // Back by more than a repeated message.
+            Some(&expected) if seq.wrapping_add(1) < expected => {
+                self.resets += 1;
+                0
+            }
             _ => 0,
         };
         match self.next.get_mut(key) {
@@ -202,7 +210,14 @@ impl<T: BusMessage> Inbox<T> {
             };
             let key = sample.key_expr().as_str().to_owned();
             let seq = message.seq().unwrap_or(0);
+            let resets = self.sequences.resets;
             let missing_before = self.sequences.observe(&key, seq);
+            if self.sequences.resets > resets {
+                self.counters.count("sequence_resets", 1.0);
+                tracing::warn!(
+                    "{key}: the sequence started again at {seq} (its publisher restarted)"
+                );
+            }
             self.counters
                 .sequence_gaps
                 .fetch_add(missing_before, Ordering::Relaxed);
@@ -227,7 +242,10 @@ mod tests {
         assert_eq!(t.observe("a", 5), 3);
         assert_eq!(t.observe("b", 7), 0, "first message of a key is no gap");
         assert_eq!(t.observe("a", 6), 0);
+        assert_eq!(t.observe("a", 6), 0, "a repeated message is no restart");
+        assert_eq!(t.resets, 0);
         assert_eq!(t.observe("a", 0), 0, "publisher restart");
+        assert_eq!(t.resets, 1);
         assert_eq!(t.observe("a", 2), 1);
     }
 }

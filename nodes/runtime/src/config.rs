@@ -66,9 +66,26 @@ fn json_list(items: &[String]) -> String {
     serde_json::to_string(items).unwrap_or_else(|_| "[]".into())
 }
 
+/// The endpoints a router of this config listens on (its file may list them for every mode or
+/// per mode).
+pub fn router_listen_endpoints(config: &zenoh::Config) -> Vec<String> {
+    let Ok(json) = config.get_json("listen/endpoints") else {
+        return Vec::new();
+    };
+    let value: serde_json::Value = serde_json::from_str(&json).unwrap_or_default();
+    let list = match &value {
+        serde_json::Value::Object(by_mode) => by_mode.get("router").cloned().unwrap_or_default(),
+        other => other.clone(),
+    };
+    list.as_array()
+        .into_iter()
+        .flatten()
+        .filter_map(|e| e.as_str().map(str::to_owned))
+        .collect()
+}
+
 /// The Zenoh config for `role`.
 pub fn bus_config(args: &BusArgs, role: Role) -> Result<zenoh::Config, BusError> {
-    let from_file = args.zenoh_config.is_some();
     let mut config = match &args.zenoh_config {
         Some(path) => zenoh::Config::from_file(path).map_err(|e| BusError::ConfigFile {
             path: path.display().to_string(),
@@ -76,11 +93,11 @@ pub fn bus_config(args: &BusArgs, role: Role) -> Result<zenoh::Config, BusError>
         })?,
         None => zenoh::Config::default(),
     };
-    if !from_file {
-        // Multicast scouting would announce this machine on the LAN: off unless a config file asks.
-        set(&mut config, "scouting/multicast/enabled", "false")?;
-        set(&mut config, "scouting/gossip/enabled", "false")?;
-    }
+    // Multicast scouting announces this machine on the LAN (UDP 224.0.0.224:7446) and answers
+    // anyone there; Zenoh turns it on for any config file that does not say otherwise (one written
+    // for TLS or a password). Off whatever the file: peers are named by their endpoints.
+    set(&mut config, "scouting/multicast/enabled", "false")?;
+    set(&mut config, "scouting/gossip/enabled", "false")?;
     // Publishers stamp their puts (HLC), which the recorder stores as MCAP publish_time.
     set(&mut config, "timestamping/enabled", "true")?;
     match role {
@@ -95,23 +112,27 @@ pub fn bus_config(args: &BusArgs, role: Role) -> Result<zenoh::Config, BusError>
             }
         }
         Role::Client => {
-            if !from_file {
-                set(&mut config, "mode", "\"client\"")?;
-            }
+            // A node is a client of its router, also with the router's own config file (which
+            // the launcher hands its nodes for credentials and certificates): it listens only
+            // where it is told to.
+            set(&mut config, "mode", "\"client\"")?;
             let connect = args.connect_endpoints();
             if !connect.is_empty() {
                 set(&mut config, "connect/endpoints", &json_list(&connect))?;
             }
-            if !args.listen.is_empty() {
-                set(&mut config, "listen/endpoints", &json_list(&args.listen))?;
-            }
-            // Wait for the router instead of exiting, and notice it quickly once it is up.
+            set(&mut config, "listen/endpoints", &json_list(&args.listen))?;
+            // Access control is the router's: a node enforcing the router's rules on its own
+            // link would only block itself.
+            set(&mut config, "access_control/enabled", "false")?;
+            // Wait for the router instead of exiting, and notice it soon once it is up; a router
+            // that refuses this client (a wrong password) is asked again every 4 s at most, not
+            // hammered.
             set(&mut config, "connect/timeout_ms", "-1")?;
             set(&mut config, "connect/exit_on_failure", "false")?;
             set(
                 &mut config,
                 "connect/retry",
-                "{ period_init_ms: 50, period_max_ms: 500, period_increase_factor: 2 }",
+                "{ period_init_ms: 50, period_max_ms: 4000, period_increase_factor: 2 }",
             )?;
         }
     }
@@ -142,6 +163,36 @@ mod tests {
             config.get_json("connect/endpoints").unwrap(),
             r#"["tcp/192.0.2.10:7447"]"#
         );
+    }
+
+    /// A config file written for TLS or a password leaves scouting to Zenoh's default (on): it is
+    /// turned off all the same, and a node given the router's file is still a client that listens
+    /// nowhere.
+    #[test]
+    fn a_config_file_brings_no_scouting_and_no_listener() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("router.json5");
+        std::fs::write(
+            &path,
+            r#"{ mode: "router", listen: { endpoints: ["tcp/0.0.0.0:7447"] } }"#,
+        )
+        .unwrap();
+        let args = BusArgs {
+            zenoh_config: Some(path),
+            connect: vec!["tcp/127.0.0.1:7447".into()],
+            ..Default::default()
+        };
+        for role in [Role::Router, Role::Client] {
+            let config = bus_config(&args, role).unwrap();
+            assert_eq!(
+                config.get_json("scouting/multicast/enabled").unwrap(),
+                "false"
+            );
+            assert_eq!(config.get_json("scouting/gossip/enabled").unwrap(), "false");
+        }
+        let client = bus_config(&args, Role::Client).unwrap();
+        assert_eq!(client.get_json("mode").unwrap(), r#""client""#);
+        assert_eq!(client.get_json("listen/endpoints").unwrap(), "[]");
     }
 
     #[test]

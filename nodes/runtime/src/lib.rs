@@ -19,7 +19,7 @@ pub mod runner;
 pub mod status;
 
 pub use bus::{Inbox, Publisher, RawPublisher, Received, SequenceTracker, schema_of};
-pub use config::{BusArgs, DEFAULT_ROUTER_ENDPOINT, Role, bus_config};
+pub use config::{BusArgs, DEFAULT_ROUTER_ENDPOINT, Role, bus_config, router_listen_endpoints};
 pub use pacing::Pacer;
 pub use runner::{NodeArgs, NodeCommand, NodeOperator, Outbox, Wiring, node_main, print_wiring};
 pub use status::{Counters, StatusTask};

@@ -73,16 +73,31 @@ pub struct StatusTask {
 
 impl StatusTask {
     pub(crate) async fn start(node: &Node) -> Result<StatusTask, BusError> {
-        let mut publisher: Publisher<NodeStatus> = Publisher::declare(
+        Self::on_session(
             &node.session,
-            &keys::status(&node.device, &node.name),
             &node.device,
+            &node.name,
+            node.counters.clone(),
+        )
+        .await
+    }
+
+    /// The same for what is no [`Node`] (the launcher, on its router's session).
+    pub async fn on_session(
+        session: &zenoh::Session,
+        device: &str,
+        name: &str,
+        counters: std::sync::Arc<Counters>,
+    ) -> Result<StatusTask, BusError> {
+        let mut publisher: Publisher<NodeStatus> = Publisher::declare(
+            session,
+            &keys::status(device, name),
+            device,
             // Status messages are not counted as the node's output.
             std::sync::Arc::new(Counters::default()),
         )
         .await?;
-        let counters = node.counters.clone();
-        let name = node.name.clone();
+        let name = name.to_owned();
         let handle = tokio::spawn(async move {
             let started = Instant::now();
             let mut ticker = tokio::time::interval(Duration::from_secs(1));

@@ -25,7 +25,7 @@ impl ClockFit {
         let odr = if odr_hz.is_finite() && odr_hz > 0.0 {
             odr_hz
         } else {
-            238.0
+            crate::core::THESIS_ODR_HZ
         };
         ClockFit {
             nominal_period_ns: 1e9 / odr,

@@ -18,6 +18,10 @@ pub struct Ranges {
     pub odr_hz: f64,
 }
 
+/// The thesis unit's sample rate (the LSM9DS1's 238 Hz output data rate): assumed until a device
+/// reports its own.
+pub const THESIS_ODR_HZ: f64 = 238.0;
+
 impl Default for Ranges {
     /// The thesis's configuration: ±8 g, ±500 dps, ±8 gauss, 238 Hz.
     fn default() -> Self {
@@ -25,7 +29,7 @@ impl Default for Ranges {
             acc_range_g: 8,
             gyr_range_dps: 500,
             mag_range_gauss: 8,
-            odr_hz: 238.0,
+            odr_hz: THESIS_ODR_HZ,
         }
     }
 }

@@ -36,7 +36,7 @@ pub struct BridgeArgs {
     #[arg(long, default_value_t = 500)]
     pub gyr_range_dps: u16,
     /// Sample rate (Hz) assumed until the device reports its own
-    #[arg(long, default_value_t = 238.0)]
+    #[arg(long, default_value_t = crate::core::THESIS_ODR_HZ)]
     pub odr_hz: f64,
     /// Longest wait between two attempts to reopen the link, seconds
     #[arg(long, default_value_t = 2.0)]

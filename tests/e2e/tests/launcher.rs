@@ -63,3 +63,87 @@ fn a_busy_router_port_is_a_clear_error() {
     assert_clean_failure(&output, "cannot start the Zenoh router");
     drop(listener);
 }
+
+/// The child of `parent` whose executable name starts with `name` (the kernel keeps 15 bytes).
+fn child_named(parent: u32, name: &str) -> Option<i32> {
+    let short = &name[..name.len().min(15)];
+    std::fs::read_dir("/proc")
+        .ok()?
+        .flatten()
+        .find_map(|entry| {
+            let pid: i32 = entry.file_name().to_str()?.parse().ok()?;
+            let stat = std::fs::read_to_string(entry.path().join("stat")).ok()?;
+            // pid (comm) state ppid ...
+            let (comm, rest) = stat.split_once(") ")?;
+            let comm = comm.split_once(" (")?.1;
+            let ppid: u32 = rest.split_whitespace().nth(1)?.parse().ok()?;
+            (ppid == parent && comm == short).then_some(pid)
+        })
+}
+
+/// A node killed with SIGKILL and restarted (`restart: always`) shows on the bus: the launcher's
+/// status counts the restart and its signal, and the node downstream counts its input's sequence
+/// starting again, both in the recording.
+#[test]
+fn a_restart_is_published_and_counted_downstream() {
+    use gait_schemas::v1::NodeStatus;
+    use prost::Message;
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    let launch = write_launch(
+        dir.path(),
+        free_port(),
+        &format!(
+            "  - id: recorder\n    bin: gait-recorder\n    params: {{ output: '{}' }}\n  - id: event-detector\n    bin: gait-event-detector\n  - id: orientation-filter\n    bin: gait-orientation-filter\n    restart: always\n    restart_delay_s: 0.2\n  - id: replay\n    bin: gait-replay\n    args: ['{}']\n    params: {{ loop: true }}\n",
+            out.display(),
+            repo().join("recordings/lab-walk.mcap").display()
+        ),
+    );
+    let launcher = start_launch(&launch);
+    let started = std::time::Instant::now();
+    let filter = loop {
+        if let Some(pid) = child_named(launcher.id(), "gait-orientation-filter") {
+            break pid;
+        }
+        assert!(
+            started.elapsed() < Duration::from_secs(30),
+            "no orientation filter started"
+        );
+        std::thread::sleep(Duration::from_millis(100));
+    };
+    std::thread::sleep(Duration::from_secs(4));
+    nix::sys::signal::kill(
+        nix::unistd::Pid::from_raw(filter),
+        nix::sys::signal::Signal::SIGKILL,
+    )
+    .unwrap();
+    std::thread::sleep(Duration::from_secs(5));
+    let log = text(&stop_launch(launcher));
+    assert!(log.contains("restart 1/5"), "{log}");
+    let messages = read_independently(&only_recording(&out));
+    let last = |topic: &str| {
+        let found = on_topic(&messages, topic);
+        let m = found
+            .last()
+            .unwrap_or_else(|| panic!("no {topic} in the recording\n{log}"));
+        NodeStatus::decode(m.data.as_slice()).unwrap()
+    };
+    let launcher = last("gait/lb01/status/launcher");
+    assert_eq!(
+        launcher.counters.get("restarts.orientation-filter"),
+        Some(&1.0),
+        "{launcher:?}"
+    );
+    assert_eq!(
+        launcher.counters.get("last_exit.orientation-filter"),
+        Some(&-9.0),
+        "{launcher:?}"
+    );
+    assert!(launcher.message.contains("restart 1/5"), "{launcher:?}");
+    let detector = last("gait/lb01/status/event-detector");
+    assert_eq!(
+        detector.counters.get("sequence_resets"),
+        Some(&1.0),
+        "{detector:?}"
+    );
+}
