@@ -35,6 +35,10 @@ pub struct AnalyzeArgs {
     /// Several inputs: analyses at once [default: the machine's cores]
     #[arg(long)]
     pub jobs: Option<usize>,
+    /// The input is a walk of this known distance, m (e.g. 20 for a 10 m walk, U-turn and back):
+    /// the step-length factor is fitted to it, for this person's other walks (one input)
+    #[arg(long, conflicts_with = "step_factor")]
+    pub known_distance: Option<f64>,
     #[command(flatten)]
     pub options: AnalysisOptions,
 }
@@ -80,12 +84,51 @@ pub fn leg_length(leg_length: Option<f64>, height: Option<f64>) -> anyhow::Resul
 /// Sensor height / body height of mobgap-lab's participants (0.606, 0.617, 0.580).
 pub const SENSOR_HEIGHT_RATIO: f64 = 0.6;
 
+/// Step-length factors taken (a fitted one of a slow, shuffling walk reaches 3).
+pub const STEP_FACTORS: std::ops::RangeInclusive<f64> = 0.3..=4.0;
+/// How far the population factor is off on people it was not fitted to: a walk's distance by
+/// 12.5 % on average in 110 trials of 19 healthy adults (an independent check), by 5, 14 and 17 %
+/// in the three 20 m walks of ipol-patients (`gait analyze … --known-distance 20` prints them).
+const UNCERTAIN_LENGTHS: &str = "step lengths use the population factor: on people it was not fitted to, a walk's distance was off by 12.5 % on average (healthy adults) and by 5-17 % in patients' 20 m walks; fit this person's factor with --known-distance on a walk of known length";
+
+/// The distance of the steps of the reported walking bouts (those of the JSON and the tables).
+pub fn walked_m(a: &Analysis) -> f64 {
+    let bouts: BTreeSet<u64> = a.bouts.iter().map(|b| b.index).collect();
+    a.steps
+        .iter()
+        .filter(|s| bouts.contains(&s.bout) && s.length_m.is_finite())
+        .map(|s| s.length_m)
+        .sum()
+}
+
+/// Fits the step-length factor to a walk of known distance (lengths are proportional to it).
+pub fn fitted_step_factor(a: &Analysis, factor: f64, known_m: f64) -> anyhow::Result<f64> {
+    if !(known_m.is_finite() && (2.0..=2000.0).contains(&known_m)) {
+        bail!("--known-distance {known_m}: give the walk's length in metres (2–2000)");
+    }
+    let walked = walked_m(a);
+    if walked <= 0.0 {
+        bail!("--known-distance: no step was measured in the input, so there is nothing to fit");
+    }
+    let fitted = factor * known_m / walked;
+    if !STEP_FACTORS.contains(&fitted) {
+        bail!(
+            "--known-distance {known_m}: the steps found add up to {walked:.1} m, a factor of {fitted:.2} (outside {}–{}); is this the whole walk, and the distance right?",
+            STEP_FACTORS.start(),
+            STEP_FACTORS.end()
+        );
+    }
+    Ok(fitted)
+}
+
 pub fn config(args: &AnalysisOptions) -> anyhow::Result<AnalysisConfig> {
     let leg_length_m = leg_length(args.leg_length, args.height)?;
-    if !(args.step_factor.is_finite() && (0.5..=2.0).contains(&args.step_factor)) {
+    if !(args.step_factor.is_finite() && STEP_FACTORS.contains(&args.step_factor)) {
         bail!(
-            "--step-factor {}: expected a multiplier between 0.5 and 2",
-            args.step_factor
+            "--step-factor {}: expected a multiplier between {} and {}",
+            args.step_factor,
+            STEP_FACTORS.start(),
+            STEP_FACTORS.end()
         );
     }
     let orientation = args.filter.config()?;
@@ -656,6 +699,9 @@ pub fn run(args: &AnalyzeArgs) -> anyhow::Result<String> {
     let single = match args.inputs.as_slice() {
         [one] if !one.is_dir() && args.out.is_none() => one,
         _ => {
+            if args.known_distance.is_some() {
+                bail!("--known-distance fits one walk: give that one input");
+            }
             if args.json.is_some() || args.csv.is_some() {
                 bail!("with several inputs or a folder, write the results with --out DIR");
             }
@@ -680,7 +726,20 @@ pub fn run(args: &AnalyzeArgs) -> anyhow::Result<String> {
         refuse_overwriting_inputs(&output, &args.options.filter.inputs(single))?;
     }
     let options = &args.options;
-    let analysis = analyze_file(single, options.axes.as_ref(), options.filter.fs, &config)?;
+    let mut config = config;
+    let mut analysis = analyze_file(single, options.axes.as_ref(), options.filter.fs, &config)?;
+    let mut fitted_note = String::new();
+    if let Some(known) = args.known_distance {
+        let population = config.parameters.step_length_factor;
+        let fitted = fitted_step_factor(&analysis, population, known)?;
+        config.parameters.step_length_factor = fitted;
+        // Again with the fitted factor: lengths are proportional to it, the bout gates on them not.
+        analysis = analyze_file(single, options.axes.as_ref(), options.filter.fs, &config)?;
+        let walked = walked_m(&analysis);
+        fitted_note = format!(
+            "step-length factor fitted to the known {known} m: {fitted:.3} (population {population}); the steps now add up to {walked:.2} m. Use --step-factor {fitted:.3} for this person's other walks\n"
+        );
+    }
     if let Some(path) = &args.json {
         gait_io::write_output(path, |out| write_json(&analysis, single, &config, out))?;
     }
@@ -689,6 +748,14 @@ pub fn run(args: &AnalyzeArgs) -> anyhow::Result<String> {
     }
     let mut out = table(&analysis);
     out.push_str(&analysis.input_skipped_text);
+    if !fitted_note.is_empty() {
+        out.push_str(&fitted_note);
+    } else if args.options.step_factor == EstimatorParams::default().step_length_factor
+        && !analysis.steps.is_empty()
+    {
+        out.push_str(UNCERTAIN_LENGTHS);
+        out.push('\n');
+    }
     let c = analysis.detector;
     if c.interpolated_samples > 0 || c.long_gaps > 0 {
         out.push_str(&format!(

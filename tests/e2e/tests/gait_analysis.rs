@@ -1177,3 +1177,93 @@ fn the_tables_say_which_bouts_were_left_out_and_why() {
         "{turns}"
     );
 }
+
+/// A walk of known distance fits the person's step-length factor (ipol-patients: the 20 m of one
+/// multiple-sclerosis patient at EDSS 6), and `--step-factor` applies it to the same person's
+/// walk six months later (EDSS 7): every length scales by it. Without either, the output says how
+/// uncertain the lengths are. (Whether the factor transfers is a measurement, not a check: EDSS 6's
+/// factor takes EDSS 7's 20 m from 15.5 to 16.3 m, EDSS 7's takes EDSS 6's from 19.0 to 24.6 m,
+/// since EDSS 7's walk has steps the detector misses.)
+#[test]
+fn a_known_distance_fits_the_persons_step_length() {
+    let (Some(first), Some(later)) = (
+        shared_data("ipol-patients/MS-EDSS6.imu.csv"),
+        shared_data("ipol-patients/MS-EDSS7.imu.csv"),
+    ) else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let json = dir.path().join("fit.json");
+    let (first, later) = (first.to_string_lossy(), later.to_string_lossy());
+    let walked = |path: &std::path::Path| -> (f64, f64) {
+        let a: serde_json::Value = serde_json::from_slice(&std::fs::read(path).unwrap()).unwrap();
+        let steps = a["steps"].as_array().unwrap();
+        let sum = steps.iter().map(|s| s["length_m"].as_f64().unwrap()).sum();
+        (sum, a["parameters"]["step_length_factor"].as_f64().unwrap())
+    };
+    let out = gait(&[
+        "analyze",
+        &first,
+        "--leg-length",
+        "0.95",
+        "--known-distance",
+        "20",
+        "--json",
+        &json.to_string_lossy(),
+    ]);
+    assert!(out.status.success(), "{}", text(&out));
+    let (distance, factor) = walked(&json);
+    assert!((distance - 20.0).abs() < 0.01, "{distance} m");
+    assert!(
+        text(&out).contains(&format!("Use --step-factor {factor:.3}")),
+        "{}",
+        text(&out)
+    );
+    // Six months later, with the population factor and with this person's.
+    let population = dir.path().join("population.json");
+    let out = gait(&[
+        "analyze",
+        &later,
+        "--leg-length",
+        "0.95",
+        "--json",
+        &population.to_string_lossy(),
+    ]);
+    assert!(
+        text(&out).contains("step lengths use the population factor"),
+        "{}",
+        text(&out)
+    );
+    let personal = dir.path().join("personal.json");
+    let out = gait(&[
+        "analyze",
+        &later,
+        "--leg-length",
+        "0.95",
+        "--step-factor",
+        &format!("{factor:.3}"),
+        "--json",
+        &personal.to_string_lossy(),
+    ]);
+    assert!(out.status.success(), "{}", text(&out));
+    let (by_population, _) = walked(&population);
+    let (by_person, _) = walked(&personal);
+    let scaled = by_population * factor / 1.09;
+    assert!(
+        (by_person - scaled).abs() < 0.01 * scaled,
+        "the person's factor gives {by_person:.2} m, the population's {by_population:.2} m × {factor:.3} / 1.09 = {scaled:.2} m"
+    );
+    // One walk per fit.
+    assert_clean_failure(
+        &gait(&[
+            "analyze",
+            &first,
+            &later,
+            "--known-distance",
+            "20",
+            "--out",
+            &dir.path().to_string_lossy(),
+        ]),
+        "--known-distance fits one walk",
+    );
+}
