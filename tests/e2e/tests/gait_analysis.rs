@@ -1267,3 +1267,56 @@ fn a_known_distance_fits_the_persons_step_length() {
         "--known-distance fits one walk",
     );
 }
+
+/// `gait analyze-eval` on ipol-patients (foot-sensor reference, known 20 m, axes unknown): every
+/// trial scored against `FootIMU` with its walk's length beside ours. Figures when this was
+/// written (IC F1 / L/R / 20 m): clubfoot 0.97 / 1.00 / 23.4 m, MS EDSS 6 0.82 / 1.00 / 19.0 m,
+/// EDSS 7 0.61 / 0.76 / 15.5 m; the guards below sit under them.
+#[test]
+fn ipol_patients_evaluation() {
+    let Some(data) = shared_data("ipol-patients") else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let json = dir.path().join("eval.json");
+    let out = gait(&[
+        "analyze-eval",
+        &data.to_string_lossy(),
+        "--leg-length",
+        "0.95",
+        "--infer-axes",
+        "--json",
+        &json.to_string_lossy(),
+    ]);
+    assert!(out.status.success(), "{}", text(&out));
+    assert!(text(&out).contains("known distance"), "{}", text(&out));
+    let results: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
+    let trials = results.as_array().unwrap();
+    assert_eq!(trials.len(), 3, "{results}");
+    for r in trials {
+        assert_eq!(r["system"], "FootIMU");
+        let ic = &r["score"]["initial_contacts"];
+        let (tp, fp, fn_) = (
+            ic["tp"].as_f64().unwrap(),
+            ic["fp"].as_f64().unwrap(),
+            ic["fn_"].as_f64().unwrap(),
+        );
+        let f1 = 2.0 * tp / (2.0 * tp + fp + fn_);
+        let (ours, known) = (
+            r["known_distance"][0].as_f64().unwrap(),
+            r["known_distance"][1].as_f64().unwrap(),
+        );
+        assert_eq!(known, 20.0);
+        let trial = r["trial"].as_str().unwrap();
+        let (min_f1, max_error) = match trial {
+            "CLUBFOOT-POSTOP" => (0.9, 0.25),
+            "MS-EDSS6" => (0.75, 0.15),
+            "MS-EDSS7" => (0.5, 0.35),
+            other => panic!("unexpected trial {other}"),
+        };
+        assert!(f1 >= min_f1, "{trial}: IC F1 {f1:.2}");
+        let error = (ours - known).abs() / known;
+        assert!(error <= max_error, "{trial}: {ours:.1} m of {known}");
+    }
+}

@@ -31,6 +31,9 @@ use reference::RefBout;
 use score::score;
 
 pub const TOLERANCE_S: f64 = 0.25;
+/// The reference systems scored, in the order of the table: mobgap-lab's INDIP and Stereophoto,
+/// ipol-patients' foot sensors.
+pub const SYSTEMS: [&str; 3] = ["INDIP", "Stereophoto", "FootIMU"];
 /// Mobilise-D's walking-bout matching (mobgap `categorize_intervals`, Kirk et al. 2024): a
 /// detected bout matches a reference bout when their overlap is ≥ 80 % of each.
 pub const WB_OVERLAP: f64 = 0.8;
@@ -53,6 +56,10 @@ pub struct EvalArgs {
     /// Step-length multiplier (default: the analysis default)
     #[arg(long)]
     pub step_factor: Option<f64>,
+    /// The pendulum length of participants whose reference gives neither their sensor's height
+    /// nor their body height (ipol-patients), m
+    #[arg(long)]
+    pub leg_length: Option<f64>,
     /// Score analyses already made (gait-analysis/1 JSON files named TRIAL.json, e.g. another
     /// tool's output) instead of running ours
     #[arg(long)]
@@ -115,10 +122,13 @@ fn evaluate_trial(reference: &Path, args: &EvalArgs) -> anyhow::Result<Vec<Trial
     ) {
         (Some(leg), _) => (Some(leg), None),
         (None, Some(height)) => (None, Some(height)),
-        (None, None) => bail!(
-            "{}: the participant has neither sensor_height_m nor height_m (the leg length of the step-length model)",
-            reference.display()
-        ),
+        (None, None) => match args.leg_length {
+            Some(leg) => (Some(leg), None),
+            None => bail!(
+                "{}: the participant has neither sensor_height_m nor height_m (the leg length of the step-length model): give --leg-length",
+                reference.display()
+            ),
+        },
     };
     let axes = (!args.infer_axes).then_some(args.axes);
     let mut analyze = AnalysisOptions {
@@ -148,7 +158,11 @@ fn evaluate_trial(reference: &Path, args: &EvalArgs) -> anyhow::Result<Vec<Trial
     .on_input_clock();
     let mut out = Vec::new();
     let mut by_system = Vec::new();
-    for system in ["INDIP", "Stereophoto"] {
+    // A walk of known length (ipol-patients: 20 m): the reported bouts' steps against it.
+    let known_distance = json["trial"]["distance_m"]
+        .as_f64()
+        .map(|known| (crate::analyze::walked_m(&analysis), known));
+    for system in SYSTEMS {
         let bouts: Vec<RefBout> = match json["systems"]
             .get(system)
             .and_then(|s| s.get("walking_bouts"))
@@ -165,6 +179,7 @@ fn evaluate_trial(reference: &Path, args: &EvalArgs) -> anyhow::Result<Vec<Trial
             system: system.into(),
             score: score(&analysis, &bouts, config.parameters.max_step_s),
             references: None,
+            known_distance,
         });
         by_system.push(bouts);
     }

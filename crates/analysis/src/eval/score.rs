@@ -190,6 +190,9 @@ pub struct TrialScore {
     /// ours are (what the two references themselves disagree by).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub references: Option<Agreement>,
+    /// (ours, known) m: the reported bouts' steps against a walk of known length.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub known_distance: Option<(f64, f64)>,
 }
 
 /// One reference against the other (`Errors::push(stereophoto, indip)`).

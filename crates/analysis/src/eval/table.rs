@@ -2,7 +2,7 @@
 use std::fmt::Write as _;
 
 use super::score::{Agreement, Errors, Score, TrialScore, mean, median};
-use super::{SIDE_LAG_S, TOLERANCE_S, WB_OVERLAP};
+use super::{SIDE_LAG_S, SYSTEMS, TOLERANCE_S, WB_OVERLAP};
 
 pub fn format_table(results: &[TrialScore]) -> String {
     let mut s = String::new();
@@ -82,7 +82,10 @@ pub fn format_table(results: &[TrialScore]) -> String {
         t.dedup();
         t
     };
-    for system in ["INDIP", "Stereophoto"] {
+    for system in SYSTEMS {
+        if !results.iter().any(|r| r.system == system) {
+            continue;
+        }
         for test in &tests {
             let mut group = Score::default();
             for r in results
@@ -228,6 +231,32 @@ pub fn format_table(results: &[TrialScore]) -> String {
                 );
             }
         }
+    }
+    // Walks of known length, once per trial.
+    let mut walks: Vec<(&str, f64, f64)> = Vec::new();
+    for r in results {
+        if let Some((ours, known)) = r.known_distance
+            && !walks.iter().any(|w| w.0 == r.trial)
+        {
+            walks.push((&r.trial, ours, known));
+        }
+    }
+    if !walks.is_empty() {
+        let errors: Vec<f64> = walks
+            .iter()
+            .map(|(_, ours, known)| 100.0 * (ours - known) / known)
+            .collect();
+        let each: Vec<String> = walks
+            .iter()
+            .zip(&errors)
+            .map(|((trial, ours, known), e)| format!("{trial} {ours:.1} of {known} m ({e:+.0} %)"))
+            .collect();
+        let _ = writeln!(
+            s,
+            "known distance (the reported bouts' steps against the walk's length): mean abs. error {:.1} %; {}",
+            mean(&errors.iter().map(|e| e.abs()).collect::<Vec<_>>()),
+            each.join(", ")
+        );
     }
     let _ = writeln!(
         s,
