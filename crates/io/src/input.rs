@@ -182,9 +182,21 @@ pub fn stream_input(
             let v = v.unwrap_or_default();
             [v.x, v.y, v.z]
         };
-        recording.visit_messages(|schema, _topic, _log_time, data| {
+        // One unit's stream: a recording of several units (one recorder for a whole lab) would
+        // otherwise interleave their samples into one nonsense walk.
+        let mut unit_topic: Option<String> = None;
+        let mut other_units: std::collections::BTreeSet<String> = Default::default();
+        recording.visit_messages(|schema, topic, _log_time, data| {
             if schema != "gait.v1.ImuCalibrated" {
                 return Ok(());
+            }
+            match &unit_topic {
+                None => unit_topic = Some(topic.to_owned()),
+                Some(t) if t != topic => {
+                    other_units.insert(topic.to_owned());
+                    return Ok(());
+                }
+                Some(_) => {}
             }
             message.clear();
             message
@@ -227,6 +239,14 @@ pub fn stream_input(
             }
             Ok(())
         })?;
+        if !other_units.is_empty() {
+            bail!(
+                "{}: the IMU streams of several units ({}, {}): this reads one unit's recording; record each unit to its own file (a recorder per device with --topics 'gait/ID/**')",
+                path.display(),
+                unit_topic.unwrap_or_default(),
+                other_units.into_iter().collect::<Vec<_>>().join(", ")
+            );
+        }
         emit_sorted(&mut pending, 0, &mut read);
         if read.samples == 0 && read.skipped() == 0 {
             bail!(
@@ -552,6 +572,47 @@ mod tests {
         assert_eq!(
             read.skipped_text(),
             "skipped input samples: 1 with a value beyond any sensor's range (the first at line 42: acc_z_mps2 = 1e308)\n"
+        );
+    }
+
+    #[test]
+    fn a_recording_of_several_units_is_refused_not_interleaved() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("lab.mcap");
+        let mut w = crate::RecordingWriter::create(&path, &Default::default()).unwrap();
+        for i in 0..300u64 {
+            for device in ["lb01", "lb02"] {
+                let stamp = 1_700_000_000_000_000_000 + i * 10_000_000;
+                let m = ImuCalibrated {
+                    header: Some(Header {
+                        stamp: Some(timestamp_from_ns(stamp)),
+                        ..Default::default()
+                    }),
+                    acc_mps2: Some(gait_schemas::foxglove::Vector3 {
+                        x: 0.0,
+                        y: 0.0,
+                        z: 9.81,
+                    }),
+                    gyr_radps: Some(Default::default()),
+                    ..Default::default()
+                };
+                let topic = format!("gait/{device}/imu/calibrated");
+                w.write(
+                    &topic,
+                    "gait.v1.ImuCalibrated",
+                    0,
+                    stamp,
+                    stamp,
+                    &m.encode_to_vec(),
+                )
+                .unwrap();
+            }
+        }
+        w.finish().unwrap();
+        let err = format!("{:#}", read_input(&path, None, None).unwrap_err());
+        assert!(
+            err.contains("several units (gait/lb01/imu/calibrated, gait/lb02/imu/calibrated)"),
+            "{err}"
         );
     }
 }
