@@ -87,3 +87,43 @@ fn a_websocket_client_receives_the_bus_and_decodes_it() {
         text(&launch_output)
     );
 }
+
+/// The layout's every reference resolves on the bundled demo recording: each stream it plots or
+/// shows has messages, and the 3D panel's followed frame is in the recording's transforms.
+#[test]
+fn the_layout_resolves_on_the_bundled_demo_recording() {
+    let layout = std::fs::read_to_string(repo().join("launch/foxglove-layout.json")).unwrap();
+    let messages = read_independently(&repo().join("recordings/demo-walk.mcap"));
+    let mut references = 0;
+    for part in layout.split('"').skip(1).step_by(2) {
+        if !part.starts_with("gait/") {
+            continue;
+        }
+        references += 1;
+        let topic = part.split('.').next().unwrap();
+        assert!(
+            !on_topic(&messages, topic).is_empty(),
+            "the layout shows {part}, which the recording lacks"
+        );
+    }
+    assert!(
+        references >= 17,
+        "{references} references found in the layout"
+    );
+    let layout: serde_json::Value = serde_json::from_str(&layout).unwrap();
+    let followed = layout["configById"]["3D!pelvis"]["followTf"]
+        .as_str()
+        .unwrap();
+    let frames: std::collections::BTreeSet<String> = on_topic(&messages, "gait/lb01/tf")
+        .iter()
+        .filter_map(|m| {
+            m.message
+                .get_field_by_name("child_frame_id")
+                .and_then(|v| v.as_str().map(str::to_owned))
+        })
+        .collect();
+    assert!(
+        frames.contains(followed),
+        "the 3D panel follows {followed}; the recording has {frames:?}"
+    );
+}
