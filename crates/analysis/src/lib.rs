@@ -18,3 +18,4 @@ pub mod orientation;
 pub mod pipeline;
 pub mod plot;
 pub mod report;
+pub mod tables;

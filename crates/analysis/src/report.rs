@@ -4,6 +4,7 @@
 //! cycle, step length and time per step, left vs right; left blue, right red in every one) and
 //! the tables; it prints on paper (repeated table headers, each chart with its heading).
 //! Rendered from the typed `gait-analysis/1` file with maud.
+//! One module at ~660 lines: the page is one template, and its charts share its scales and colours.
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 

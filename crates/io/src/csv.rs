@@ -2,6 +2,7 @@
 //! `t_s, acc_{x,y,z}_mps2, gyr_{x,y,z}_rads` and optionally `mag_{x,y,z}_ut`; other columns
 //! `ref_q_{w,x,y,z}` (reference orientation, sensor -> earth) and `movement` are read when present;
 //! other columns are ignored.
+//! Over 600 lines with its unit tests (a third of the file), which stay beside the checks they test.
 use std::io::Read;
 
 /// One sample of an IMU CSV, in the file's sensor axes and SI units.

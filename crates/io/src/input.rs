@@ -1,5 +1,6 @@
 //! One input stream for every offline tool: an IMU CSV or a recording's calibrated IMU messages,
 //! sample by sample in time order, in SI units and (with an axis map) body axes.
+//! Over 600 lines with its unit tests, which stay beside the reader they test.
 use std::path::Path;
 
 use anyhow::{Context, bail};

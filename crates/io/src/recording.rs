@@ -4,6 +4,7 @@
 //! Every channel carries the protobuf schema of its messages (a self-contained
 //! FileDescriptorSet), so Foxglove or any MCAP reader decodes the file with nothing else.
 //! Topics are the Zenoh keys as they are (`gait/lb01/imu/raw`).
+//! ~650 lines: writer, reader and recovery share the file's record layout and error type.
 
 use std::collections::{BTreeMap, HashMap};
 use std::fs::File;

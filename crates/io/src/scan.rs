@@ -7,6 +7,8 @@
 //!
 //! The mcap crate writes the files; this reads them, because its readers trust a record's
 //! lengths (a flipped byte there became a capacity-overflow panic or a 4e17-byte allocation).
+//! ~790 lines: one parser, whose every bound is easier to check in one place (its fuzz tests are
+//! in `scan/tests.rs`).
 
 use std::collections::BTreeMap;
 

@@ -1,6 +1,7 @@
 //! The launcher: embeds the Zenoh router, starts every node of a launch file as its own
 //! process, prefixes their logs, restarts them per policy and stops them in reverse order
 //! (so a recorder listed first is stopped last and finishes its file).
+//! ~630 lines: the supervision loop and the graph check read the same launch file and processes.
 pub mod spec;
 
 use std::path::{Path, PathBuf};

@@ -1,5 +1,6 @@
 //! Bad input gives a clear message and a non-zero exit (or a counted, reported skip): never a
 //! panic, never a half-written output file.
+//! Long because it is a catalogue: one test per kind of bad input.
 use gait_e2e::*;
 
 const HEAD: &str = "t_s,acc_x_mps2,acc_y_mps2,acc_z_mps2,gyr_x_rads,gyr_y_rads,gyr_z_rads\n";

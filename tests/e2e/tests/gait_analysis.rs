@@ -2,6 +2,7 @@
 //! detector → parameter estimator → recorder) gives the events and strides of `gait analyze` on
 //! the same recording; the JSON and CSV contract; a tilted sensor without `--axes` and another
 //! sampling rate give the same walk; the mobgap-lab evaluation.
+//! Long because it is a catalogue: one test per claim of the README and docs about the analysis.
 use std::path::Path;
 
 use gait_e2e::*;
