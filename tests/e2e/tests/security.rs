@@ -53,11 +53,58 @@ fn recorder_and_replay(out: &std::path::Path, replay_args: &str) -> String {
     )
 }
 
+/// The lab's IMU samples in the recordings a client wrote into `out` (none if it wrote none).
+fn lab_samples_received(out: &std::path::Path) -> usize {
+    std::fs::read_dir(out)
+        .map(|d| {
+            d.flatten()
+                .filter(|e| e.path().extension().is_some_and(|x| x == "mcap"))
+                .map(|e| {
+                    read_independently(&e.path())
+                        .iter()
+                        .filter(|m| m.topic.starts_with("gait/lb01/imu"))
+                        .count()
+                })
+                .sum()
+        })
+        .unwrap_or(0)
+}
+
+/// `gait record` into `out` (with a Zenoh config), connected to `endpoint`, in the background.
+fn record_for(
+    out: &std::path::Path,
+    config: Option<&std::path::Path>,
+    endpoint: &str,
+) -> std::process::Child {
+    let mut command = std::process::Command::new(bin("gait"));
+    command.args(["record", "-o"]).arg(out);
+    if let Some(config) = config {
+        command.arg("--zenoh-config").arg(config);
+    }
+    command
+        .args(["--connect", endpoint])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap()
+}
+
 #[test]
 fn a_password_protected_lab_and_a_viewer_that_only_watches() {
     let dir = tempfile::tempdir().unwrap();
     let (lab_port, viewer_port) = (free_port(), free_port());
-    let lab_config = example_config(dir.path(), "lab.json5", &[]);
+    // The example's users and one more, `nobody`, who may log in but has no rights.
+    let users = dir.path().join("users.txt");
+    let mut dictionary =
+        std::fs::read_to_string(repo().join("launch/zenoh/lab-users.txt")).unwrap();
+    dictionary.push_str("nobody:change-me-nobody\n");
+    std::fs::write(&users, dictionary).unwrap();
+    let users_path = format!("\"{}\"", users.display());
+    let lab_config = example_config(
+        dir.path(),
+        "lab.json5",
+        &[("\"launch/zenoh/lab-users.txt\"", &users_path)],
+    );
     let viewer_config = example_config(
         dir.path(),
         "viewer.json5",
@@ -66,10 +113,11 @@ fn a_password_protected_lab_and_a_viewer_that_only_watches() {
             &format!("tcp/127.0.0.1:{lab_port}"),
         )],
     );
-    let (lab_out, viewer_out, intruder_out) = (
+    let (lab_out, viewer_out, intruder_out, nobody_out) = (
         dir.path().join("lab"),
         dir.path().join("viewer"),
         dir.path().join("intruder"),
+        dir.path().join("nobody"),
     );
     // The lab: its graph logs in with the config the launcher hands it.
     let lab = start_launch(&launch_file(
@@ -94,19 +142,21 @@ fn a_password_protected_lab_and_a_viewer_that_only_watches() {
         .unwrap()
         .replace("change-me-viewer", "guess");
     std::fs::write(&wrong, guess).unwrap();
-    let intruder = std::process::Command::new(bin("gait"))
-        .args(["record", "-o"])
-        .arg(&intruder_out)
-        .arg("--zenoh-config")
-        .arg(&wrong)
-        .args(["--connect", &format!("tcp/127.0.0.1:{lab_port}")])
-        .stdout(std::process::Stdio::piped())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
+    let lab_endpoint = format!("tcp/127.0.0.1:{lab_port}");
+    let intruder = record_for(&intruder_out, Some(&wrong), &lab_endpoint);
+    // A user the router knows but gives no rights to.
+    let nobody_config = dir.path().join("nobody.json5");
+    let nobody_text = std::fs::read_to_string(&viewer_config)
+        .unwrap()
+        .replace("user: \"viewer\"", "user: \"nobody\"")
+        .replace("change-me-viewer", "change-me-nobody");
+    std::fs::write(&nobody_config, nobody_text).unwrap();
+    let nobody = record_for(&nobody_out, Some(&nobody_config), &lab_endpoint);
     std::thread::sleep(Duration::from_secs(8));
     interrupt(&intruder);
+    interrupt(&nobody);
     let intruder = intruder.wait_with_output().unwrap();
+    let nobody = nobody.wait_with_output().unwrap();
     let viewer_log = text(&stop_launch(viewer));
     let lab_log = text(&stop_launch(lab));
 
@@ -130,20 +180,7 @@ fn a_password_protected_lab_and_a_viewer_that_only_watches() {
     assert!(!on_topic(&viewer_messages, "gait/lb09/imu/calibrated").is_empty());
     // The intruder got nothing: no recording with a message of the lab.
     let intruder_text = text(&intruder);
-    let received: usize = std::fs::read_dir(&intruder_out)
-        .map(|d| {
-            d.flatten()
-                .filter(|e| e.path().extension().is_some_and(|x| x == "mcap"))
-                .map(|e| {
-                    read_independently(&e.path())
-                        .iter()
-                        .filter(|m| m.topic.starts_with("gait/lb01/imu"))
-                        .count()
-                })
-                .sum()
-        })
-        .unwrap_or(0);
-    assert_eq!(received, 0, "{intruder_text}");
+    assert_eq!(lab_samples_received(&intruder_out), 0, "{intruder_text}");
     assert!(!intruder_text.contains("panicked"), "{intruder_text}");
     // Refused, it backs off (50 ms doubling to 4 s: 8 attempts in 8 s; every 0.5 s it was 20).
     let refusals = intruder_text.matches("ERROR").count();
@@ -151,6 +188,10 @@ fn a_password_protected_lab_and_a_viewer_that_only_watches() {
         (1..=10).contains(&refusals),
         "{refusals} refusals in 8 s:\n{intruder_text}"
     );
+    // `nobody` is let in (no refusal) and receives nothing: the ACL denies by default.
+    let nobody_text = text(&nobody);
+    assert!(!nobody_text.contains("close message"), "{nobody_text}");
+    assert_eq!(lab_samples_received(&nobody_out), 0, "{nobody_text}");
 }
 
 /// The TLS example: the router's certificate (a test authority's, in tests/e2e/fixtures/tls) is
@@ -177,14 +218,7 @@ fn a_graph_over_tls() {
     ));
     // A client with the system's authorities only: the test authority is not among them.
     let stranger_out = dir.path().join("stranger");
-    let stranger = std::process::Command::new(bin("gait"))
-        .args(["record", "-o"])
-        .arg(&stranger_out)
-        .args(["--connect", &format!("tls/localhost:{port}")])
-        .stdout(std::process::Stdio::piped())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
+    let stranger = record_for(&stranger_out, None, &format!("tls/localhost:{port}"));
     std::thread::sleep(Duration::from_secs(7));
     interrupt(&stranger);
     let stranger = stranger.wait_with_output().unwrap();
@@ -192,18 +226,10 @@ fn a_graph_over_tls() {
     let messages = read_independently(&only_recording(&out));
     let n = on_topic(&messages, "gait/lb01/imu/calibrated").len();
     assert!(n > 300, "recorded over TLS: {n} samples\n{log}");
-    let received: usize = std::fs::read_dir(&stranger_out)
-        .map(|d| {
-            d.flatten()
-                .filter(|e| e.path().extension().is_some_and(|x| x == "mcap"))
-                .map(|e| {
-                    read_independently(&e.path())
-                        .iter()
-                        .filter(|m| m.topic.starts_with("gait/lb01/imu"))
-                        .count()
-                })
-                .sum()
-        })
-        .unwrap_or(0);
-    assert_eq!(received, 0, "{}", text(&stranger));
+    assert_eq!(
+        lab_samples_received(&stranger_out),
+        0,
+        "{}",
+        text(&stranger)
+    );
 }
