@@ -39,10 +39,6 @@ pub enum BusError {
     Zenoh(String),
     #[error("invalid key expression `{0}`: {1}")]
     KeyExpr(String, String),
-    #[error(
-        "stopped while waiting for the Zenoh router at {0} (is it up, and does it accept this node's credentials?)"
-    )]
-    StoppedWaiting(String),
 }
 
 pub(crate) fn zerr(e: impl std::fmt::Display) -> BusError {
@@ -71,15 +67,7 @@ impl Node {
             connect = ?args.connect_endpoints(),
             "opening zenoh session (waits for the router)"
         );
-        // Ctrl-C or SIGTERM while the router is not there (or refuses this node) ends the wait:
-        // the handler is installed now, not after the session is open (a SIGINT ignored by the
-        // parent shell would otherwise leave the node waiting for ever).
-        let session = tokio::select! {
-            session = zenoh::open(config) => session.map_err(zerr)?,
-            _ = shutdown_signal() => {
-                return Err(BusError::StoppedWaiting(args.connect_endpoints().join(",")));
-            }
-        };
+        let session = zenoh::open(config).await.map_err(zerr)?;
         Ok(Node {
             session,
             name: name.to_owned(),
