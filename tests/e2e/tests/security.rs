@@ -70,6 +70,17 @@ fn lab_samples_received(out: &std::path::Path) -> usize {
         .unwrap_or(0)
 }
 
+/// Stops a client with SIGTERM: one the router refused is still inside Zenoh's (blocking) open,
+/// without a handler of its own, and a SIGINT is ignored there when the test runs in the
+/// background of a non-interactive shell (as CI may); SIGTERM ends it either way.
+fn terminate(child: &std::process::Child) {
+    nix::sys::signal::kill(
+        nix::unistd::Pid::from_raw(child.id() as i32),
+        nix::sys::signal::Signal::SIGTERM,
+    )
+    .expect("sending SIGTERM");
+}
+
 /// `gait record` into `out` (with a Zenoh config), connected to `endpoint`, in the background.
 fn record_for(
     out: &std::path::Path,
@@ -153,8 +164,8 @@ fn a_password_protected_lab_and_a_viewer_that_only_watches() {
     std::fs::write(&nobody_config, nobody_text).unwrap();
     let nobody = record_for(&nobody_out, Some(&nobody_config), &lab_endpoint);
     std::thread::sleep(Duration::from_secs(8));
-    interrupt(&intruder);
-    interrupt(&nobody);
+    terminate(&intruder);
+    terminate(&nobody);
     let intruder = intruder.wait_with_output().unwrap();
     let nobody = nobody.wait_with_output().unwrap();
     let viewer_log = text(&stop_launch(viewer));
@@ -220,7 +231,7 @@ fn a_graph_over_tls() {
     let stranger_out = dir.path().join("stranger");
     let stranger = record_for(&stranger_out, None, &format!("tls/localhost:{port}"));
     std::thread::sleep(Duration::from_secs(7));
-    interrupt(&stranger);
+    terminate(&stranger);
     let stranger = stranger.wait_with_output().unwrap();
     let log = text(&stop_launch(launcher));
     let messages = read_independently(&only_recording(&out));
