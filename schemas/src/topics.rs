@@ -70,6 +70,9 @@ pub const ORIENTATION: Topic<v1::Orientation> = Topic::new("orientation");
 pub const TF: Topic<foxglove::FrameTransform> = Topic::new("tf");
 /// Initial and final contacts (event detector).
 pub const EVENTS: Topic<v1::GaitEvent> = Topic::new("events");
+/// Initial contacts within a second, provisional until a final one on `events` names them
+/// (event detector).
+pub const EARLY_EVENTS: Topic<v1::GaitEvent> = Topic::new("events/early");
 /// Turns (event detector).
 pub const TURNS: Topic<v1::Turn> = Topic::new("turns");
 /// Steps, strides and walking bouts (parameter estimator).
@@ -87,6 +90,7 @@ pub fn all() -> Vec<(&'static str, String)> {
         (ORIENTATION.stream(), ORIENTATION.schema()),
         (TF.stream(), TF.schema()),
         (EVENTS.stream(), EVENTS.schema()),
+        (EARLY_EVENTS.stream(), EARLY_EVENTS.schema()),
         (TURNS.stream(), TURNS.schema()),
         (STEPS.stream(), STEPS.schema()),
         (STRIDES.stream(), STRIDES.schema()),

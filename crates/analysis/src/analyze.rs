@@ -154,6 +154,9 @@ pub struct Run {
     pub reader_thread: bool,
     /// A spinner on a terminal for long inputs.
     pub progress: bool,
+    /// The live node's early contacts in place of the final ones (`gait analyze-eval
+    /// --early-contacts`: how right what a live display shows first is).
+    pub early_contacts: bool,
 }
 
 /// Runs the analysis of `input`: its reading on a second thread, a spinner on long inputs.
@@ -194,6 +197,9 @@ pub fn analyze_file_with(
     let mut pipeline = Pipeline::new(config);
     if run.trace {
         pipeline = pipeline.keep_trace();
+    }
+    if run.early_contacts {
+        pipeline = pipeline.with_early_contacts(&config.detector);
     }
     let mut i = 0u64;
     let each = |s: gait_io::InputSample| {

@@ -160,6 +160,12 @@ impl Pipeline {
         self
     }
 
+    /// The event detector of the live node's early contacts in place of the final one.
+    pub fn with_early_contacts(mut self, params: &DetectorParams) -> Self {
+        self.detector = gait_events::early::detector(params);
+        self
+    }
+
     pub fn push(&mut self, s: ImuSample) {
         self.analysis.samples += 1;
         self.analysis.duration_s = s.t_s;

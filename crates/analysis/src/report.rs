@@ -638,6 +638,7 @@ pub fn run(args: &ReportArgs) -> anyhow::Result<String> {
             trace: true,
             reader_thread: true,
             progress: true,
+            early_contacts: false,
         };
         let analysis = analyze_file_with(
             input,

@@ -1,11 +1,14 @@
 //! The event-detector node: `orientation` → `events` (initial and final contacts with their
-//! side) and `turns`. The method is `gait_events::detector`'s.
-use gait_events::{Detection, DetectorParams, EventDetector, MotionSample, yaw_rate};
+//! side), `events/early` (initial contacts within a second, provisional) and `turns`. The
+//! method is `gait_events::detector`'s, the early contacts `gait_events::early`'s.
+use gait_events::{
+    Detection, DetectorParams, EarlyContacts, EventDetector, GaitEvent, MotionSample, yaw_rate,
+};
 use gait_model::{EventKind, Side};
 use gait_runtime::{Counters, NodeOperator, Outbox, Wiring};
 use gait_schemas::Stamped;
 use gait_schemas::time::timestamp_from_ns;
-use gait_schemas::topics::{EVENTS, ORIENTATION, TURNS};
+use gait_schemas::topics::{EARLY_EVENTS, EVENTS, ORIENTATION, TURNS};
 use gait_schemas::v1::{
     GaitEvent as GaitEventMessage, GaitEventType, Header, Orientation, Side as SideMessage,
     Turn as TurnMessage,
@@ -41,43 +44,62 @@ pub fn ns_at(t0_ns: u64, t_s: f64) -> u64 {
 
 pub struct EventDetectorNode {
     core: EventDetector,
+    early: EarlyContacts,
     device: String,
     /// The stamp of the first sample: the core's times count from it.
     t0_ns: Option<u64>,
     /// Messages without a stamp, skipped (a time cannot be made up for them).
     unstamped: u64,
     detections: Vec<Detection>,
+    early_contacts: Vec<GaitEvent>,
+}
+
+/// The message of a contact (`early` on `events/early`; `revises_early_index` on a final one).
+pub fn event_message(
+    e: &GaitEvent,
+    header: Option<Header>,
+    early: bool,
+    revises: u64,
+) -> GaitEventMessage {
+    GaitEventMessage {
+        header,
+        r#type: match e.kind {
+            EventKind::InitialContact => GaitEventType::InitialContact,
+            EventKind::FinalContact => GaitEventType::FinalContact,
+        } as i32,
+        side: side_message(e.side) as i32,
+        event_index: e.index,
+        confidence: e.side_confidence as f32,
+        detection_latency_s: e.decided_at_s - e.t_s,
+        method: "mccamley-onset".into(),
+        bout_index: e.bout,
+        early,
+        revises_early_index: revises,
+    }
 }
 
 impl EventDetectorNode {
     fn send(&mut self, out: &mut Outbox) -> anyhow::Result<()> {
         let t0 = self.t0_ns.unwrap_or(0);
+        let device = self.device.clone();
         let header = |t_s: f64| {
             Some(Header {
                 stamp: Some(timestamp_from_ns(ns_at(t0, t_s))),
                 seq: 0,
-                device_id: self.device.clone(),
+                device_id: device.clone(),
                 frame_id: String::new(),
             })
         };
+        // The early contacts first: they are the newest news of this sample.
+        for e in self.early_contacts.drain(..) {
+            out.send(EARLY_EVENTS, event_message(&e, header(e.t_s), true, 0))?;
+        }
         for d in self.detections.drain(..) {
             match d {
-                Detection::Event(e) => out.send(
-                    EVENTS,
-                    GaitEventMessage {
-                        header: header(e.t_s),
-                        r#type: match e.kind {
-                            EventKind::InitialContact => GaitEventType::InitialContact,
-                            EventKind::FinalContact => GaitEventType::FinalContact,
-                        } as i32,
-                        side: side_message(e.side) as i32,
-                        event_index: e.index,
-                        confidence: e.side_confidence as f32,
-                        detection_latency_s: e.decided_at_s - e.t_s,
-                        method: "mccamley-onset".into(),
-                        bout_index: e.bout,
-                    },
-                )?,
+                Detection::Event(e) => {
+                    let revises = self.early.revise(&e).confirms.unwrap_or(0);
+                    out.send(EVENTS, event_message(&e, header(e.t_s), false, revises))?
+                }
                 Detection::Turn(t) => out.send(
                     TURNS,
                     TurnMessage {
@@ -99,15 +121,17 @@ impl NodeOperator for EventDetectorNode {
     type Args = EventDetectorArgs;
     type Input = Orientation;
     const NAME: &'static str = "event-detector";
-    const ABOUT: &'static str = "gait/<device>/orientation -> gait/<device>/events (contacts, side) and gait/<device>/turns";
+    const ABOUT: &'static str = "gait/<device>/orientation -> gait/<device>/events (contacts, side), gait/<device>/events/early (within a second, provisional) and gait/<device>/turns";
 
     fn new(_args: EventDetectorArgs, device: &str) -> anyhow::Result<Self> {
         Ok(EventDetectorNode {
             core: EventDetector::new(DetectorParams::default()),
+            early: EarlyContacts::new(&DetectorParams::default()),
             device: device.to_owned(),
             t0_ns: None,
             unstamped: 0,
             detections: Vec::new(),
+            early_contacts: Vec::new(),
         })
     }
 
@@ -115,6 +139,7 @@ impl NodeOperator for EventDetectorNode {
         Wiring::new()
             .input(ORIENTATION, |m| m)
             .output(EVENTS)
+            .output(EARLY_EVENTS)
             .output(TURNS)
     }
 
@@ -125,14 +150,18 @@ impl NodeOperator for EventDetectorNode {
         };
         let t0 = *self.t0_ns.get_or_insert(ns);
         let t_s = ns.saturating_sub(t0) as f64 * 1e-9;
-        self.detections
-            .extend(self.core.push(motion_sample(&m, t_s)));
+        let sample = motion_sample(&m, t_s);
+        self.early.push(sample, &mut self.early_contacts);
+        self.core.push_into(sample, &mut self.detections);
         self.send(out)
     }
 
     fn finish(&mut self, out: &mut Outbox) -> anyhow::Result<()> {
+        self.early.finish(&mut self.early_contacts);
         self.detections.extend(self.core.finish());
-        self.send(out)
+        self.send(out)?;
+        self.early.close();
+        Ok(())
     }
 
     fn report(&self, status: &Counters) {
@@ -145,5 +174,11 @@ impl NodeOperator for EventDetectorNode {
         status.set("long_gaps", c.long_gaps as f64);
         status.set("sides_outvoted", c.sides_outvoted as f64);
         status.set("unstamped_samples", self.unstamped as f64);
+        let e = self.early.counters;
+        status.set("early_contacts", e.published as f64);
+        status.set("early_confirmed", e.confirmed as f64);
+        status.set("early_sides_revised", e.sides_revised as f64);
+        status.set("early_retracted", e.retracted as f64);
+        status.set("final_without_early", e.missed as f64);
     }
 }

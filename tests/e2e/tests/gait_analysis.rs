@@ -182,7 +182,51 @@ fn live_graph_gives_the_offline_analysis() {
             "{e:?}"
         );
         assert!(at > end - 3.0 || e.detection_latency_s >= 2.0, "{e:?}");
+        assert!(!e.early, "{e:?}");
     }
+    // The early contacts: initial contacts within a second of the contact (the 0.1-s hop,
+    // the 0.6-s look-ahead, the 0.25-s onset window and one sample), each named by at most one
+    // final contact within 0.15 s of it.
+    let early: Vec<GaitEvent> = on_topic(&messages, "gait/lb01/events/early")
+        .iter()
+        .map(|m| GaitEvent::decode(m.data.as_slice()).unwrap())
+        .collect();
+    assert!(early.len() >= offline_ics.len() / 2, "{early:?}");
+    for e in &early {
+        assert!(e.early, "{e:?}");
+        assert_eq!(e.r#type, GaitEventType::InitialContact as i32, "{e:?}");
+        assert!(
+            (0.0..=0.1 + 0.6 + 0.25 + 0.01 + 1e-6).contains(&e.detection_latency_s),
+            "{e:?}"
+        );
+        assert_ne!(e.event_index, 0);
+    }
+    let mut named = Vec::new();
+    for f in live
+        .iter()
+        .filter(|f| f.r#type == GaitEventType::InitialContact as i32 && f.revises_early_index != 0)
+    {
+        let e = early
+            .iter()
+            .find(|e| e.event_index == f.revises_early_index)
+            .unwrap_or_else(|| panic!("{f:?} names no early contact"));
+        assert!(
+            (t(e.stamp_ns().unwrap()) - t(f.stamp_ns().unwrap())).abs() <= 0.15 + 1e-6,
+            "{e:?} {f:?}"
+        );
+        named.push(f.revises_early_index);
+    }
+    let count = named.len();
+    named.sort();
+    named.dedup();
+    assert_eq!(named.len(), count, "an early contact named twice");
+    let share = count as f64 / offline_ics.len() as f64;
+    println!(
+        "{count} of {} final contacts confirm or revise an early one ({} early)",
+        offline_ics.len(),
+        early.len()
+    );
+    assert!(share >= 0.6, "{share}");
 }
 
 #[test]

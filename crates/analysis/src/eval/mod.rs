@@ -67,6 +67,10 @@ pub struct EvalArgs {
     /// Write every figure as JSON
     #[arg(long)]
     pub json: Option<PathBuf>,
+    /// Score the contacts a live display shows first (the event detector's early contacts,
+    /// within a second) instead of the final ones
+    #[arg(long, conflicts_with = "analyses")]
+    pub early_contacts: bool,
 }
 
 pub fn evaluate(args: &EvalArgs) -> anyhow::Result<Vec<TrialScore>> {
@@ -152,7 +156,16 @@ fn evaluate_trial(reference: &Path, args: &EvalArgs) -> anyhow::Result<Vec<Trial
             analysis_from_file(&file)
         }
         // The trials already run one thread each.
-        None => analyze_file_with(&imu, axes.as_ref(), None, &config, Run::default())?,
+        None => analyze_file_with(
+            &imu,
+            axes.as_ref(),
+            None,
+            &config,
+            Run {
+                early_contacts: args.early_contacts,
+                ..Run::default()
+            },
+        )?,
     }
     // The references are stamped on the CSV's own t_s.
     .on_input_clock();

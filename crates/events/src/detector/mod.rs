@@ -196,6 +196,9 @@ pub struct EventDetector {
     turn_index: u64,
     kernels: Kernels,
     scratch: Scratch,
+    /// Contacts after a held one that vote on its side (`side_vote_contacts`; 0 for the early
+    /// contacts of [`crate::early`], whose vote looks only back).
+    vote_ahead: usize,
     pub counters: DetectorCounters,
 }
 
@@ -231,8 +234,16 @@ impl EventDetector {
             turn_index: 0,
             kernels: Kernels::default(),
             scratch: Scratch::default(),
+            vote_ahead: p.side_vote_contacts,
             counters: DetectorCounters::default(),
         }
+    }
+
+    /// Sides voted only by the contacts before each one (and its own evidence), so that a
+    /// contact is published as soon as it is found.
+    pub(crate) fn voting_back_only(mut self) -> Self {
+        self.vote_ahead = 0;
+        self
     }
 
     pub fn params(&self) -> &DetectorParams {

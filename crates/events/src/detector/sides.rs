@@ -73,18 +73,18 @@ impl EventDetector {
     /// Publishes the held contacts whose vote is complete (all of them when the chain is
     /// `closed`), each after the final contact before it.
     pub(super) fn release(&mut self, closed: bool, now: f64, out: &mut Vec<Detection>) {
-        let k = self.p.side_vote_contacts;
+        let (k, ahead) = (self.p.side_vote_contacts, self.vote_ahead);
         let n = self.chain.len();
         for i in 0..n {
             if self.chain[i].released {
                 continue;
             }
-            if !closed && i + k >= n {
+            if !closed && i + ahead >= n {
                 break;
             }
             // Contacts of the same parity vote for their side, the others for the opposite one,
             // each with the weight of its evidence.
-            let (vote, weight) = (i.saturating_sub(k)..(i + k + 1).min(n))
+            let (vote, weight) = (i.saturating_sub(k)..(i + ahead + 1).min(n))
                 .map(|j| {
                     let b = self.chain[j].yaw_band;
                     if (i + j) % 2 == 0 { b } else { -b }

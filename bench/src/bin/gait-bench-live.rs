@@ -1,0 +1,203 @@
+//! `gait-bench-live`: how soon a live contact is out, and how often the early contact is
+//! what the final one says. On every `*.imu.csv` of the given folders (default: mobgap-lab and
+//! ipol-patients), the event detector node's two cores in process, fed sample by sample as the
+//! bus delivers them: the latency of each contact (the stamp of the sample whose arrival
+//! published it minus the contact's time — what the node adds on top is microseconds), and the
+//! early contacts confirmed, retracted and missed against the final stream, with their sides.
+//!
+//!     cargo run --release -p gait-bench --bin gait-bench-live [-- FOLDER...]
+use std::path::PathBuf;
+
+use clap::Parser;
+use gait_analysis::pipeline::motion;
+use gait_events::{
+    Detection, DetectorParams, EarlyContacts, EventDetector, EventKind, GaitEvent, early,
+};
+use gait_model::Operator;
+use gait_orientation::estimator::{Algorithm, EstimatorConfig, OrientationEstimator};
+
+#[derive(Parser)]
+struct Cli {
+    /// Folders of `*.imu.csv` recordings
+    #[arg(default_values = ["../shared/data/mobgap-lab", "../shared/data/ipol-patients"])]
+    folders: Vec<PathBuf>,
+}
+
+#[derive(Default)]
+struct Tally {
+    final_latency: Vec<f64>,
+    early_latency: Vec<f64>,
+    /// |early − final| of the confirmed contacts.
+    offsets: Vec<f64>,
+    finals: u64,
+    counters: gait_events::EarlyCounters,
+}
+
+fn run(samples: &[gait_model::ImuSample], tally: &mut Tally) {
+    let params = DetectorParams::default();
+    let mut orientation = OrientationEstimator::new(EstimatorConfig::improved(Algorithm::BasicVqf));
+    let mut detector = EventDetector::new(params);
+    let mut early = EarlyContacts::new(&params);
+    let (mut estimates, mut detections, mut earlies) = (Vec::new(), Vec::new(), Vec::new());
+    let mut all_early: Vec<GaitEvent> = Vec::new();
+    let mut on_final = |e: GaitEvent, early: &mut EarlyContacts, all_early: &[GaitEvent]| {
+        tally.finals += 1;
+        tally.final_latency.push(e.decided_at_s - e.t_s);
+        if let Some(index) = early.revise(&e).confirms
+            && let Some(x) = all_early.iter().rev().find(|x| x.index == index)
+        {
+            tally.offsets.push((x.t_s - e.t_s).abs());
+        }
+    };
+    let mut feed = |estimates: &mut Vec<_>,
+                    detections: &mut Vec<Detection>,
+                    earlies: &mut Vec<GaitEvent>,
+                    detector: &mut EventDetector,
+                    early: &mut EarlyContacts,
+                    all_early: &mut Vec<GaitEvent>| {
+        for est in estimates.drain(..) {
+            let (m, _) = motion(&est);
+            early.push(m, earlies);
+            detector.push_into(m, detections);
+            all_early.append(earlies);
+            for d in detections.drain(..) {
+                if let Detection::Event(e) = d
+                    && e.kind == EventKind::InitialContact
+                {
+                    on_final(e, early, all_early);
+                }
+            }
+        }
+    };
+    for s in samples {
+        Operator::push(&mut orientation, *s, &mut estimates);
+        feed(
+            &mut estimates,
+            &mut detections,
+            &mut earlies,
+            &mut detector,
+            &mut early,
+            &mut all_early,
+        );
+    }
+    Operator::finish(&mut orientation, &mut estimates);
+    feed(
+        &mut estimates,
+        &mut detections,
+        &mut earlies,
+        &mut detector,
+        &mut early,
+        &mut all_early,
+    );
+    early.finish(&mut earlies);
+    all_early.append(&mut earlies);
+    for d in detector.finish() {
+        if let Detection::Event(e) = d
+            && e.kind == EventKind::InitialContact
+        {
+            on_final(e, &mut early, &all_early);
+        }
+    }
+    early.close();
+    tally
+        .early_latency
+        .extend(all_early.iter().map(|e| e.decided_at_s - e.t_s));
+    let (a, b) = (&mut tally.counters, early.counters);
+    a.published += b.published;
+    a.confirmed += b.confirmed;
+    a.sides_revised += b.sides_revised;
+    a.retracted += b.retracted;
+    a.missed += b.missed;
+}
+
+fn quantile(v: &mut [f64], q: f64) -> f64 {
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    v.sort_by(f64::total_cmp);
+    v[((v.len() - 1) as f64 * q).round() as usize]
+}
+
+fn main() -> anyhow::Result<()> {
+    let cli = Cli::parse();
+    let p = early::early_params(&DetectorParams::default());
+    println!(
+        "early contacts: hop {} s, look-ahead {} s, sides voted by the contacts before; same contact within ±{} s",
+        p.hop_s,
+        p.lookahead_s,
+        early::SAME_CONTACT_S
+    );
+    println!(
+        "{:<16} {:>5} {:>6} {:>8} {:>6} {:>8} {:>7} {:>9} {:>9} {:>9} {:>9}",
+        "data",
+        "files",
+        "finals",
+        "early",
+        "missed",
+        "retract",
+        "side ok",
+        "early p50",
+        "early p99",
+        "final p50",
+        "final p99"
+    );
+    let mut total = Tally::default();
+    for folder in &cli.folders {
+        let mut files: Vec<PathBuf> = std::fs::read_dir(folder)
+            .map_err(|e| anyhow::anyhow!("cannot read {}: {e}", folder.display()))?
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .filter(|p| p.to_string_lossy().ends_with(".imu.csv"))
+            .collect();
+        files.sort();
+        let mut tally = Tally::default();
+        for f in &files {
+            let input = gait_io::read_input(f, None, None)?;
+            run(&input.samples, &mut tally);
+        }
+        print_row(
+            &folder.file_name().unwrap_or_default().to_string_lossy(),
+            files.len(),
+            &mut tally,
+        );
+        total.final_latency.extend(&tally.final_latency);
+        total.early_latency.extend(&tally.early_latency);
+        total.offsets.extend(&tally.offsets);
+        total.finals += tally.finals;
+        let (a, b) = (&mut total.counters, tally.counters);
+        a.published += b.published;
+        a.confirmed += b.confirmed;
+        a.sides_revised += b.sides_revised;
+        a.retracted += b.retracted;
+        a.missed += b.missed;
+    }
+    print_row("all", 0, &mut total);
+    println!(
+        "confirmed early contacts: |early - final| median {:.0} ms, p95 {:.0} ms; early max latency {:.2} s",
+        1e3 * quantile(&mut total.offsets, 0.5),
+        1e3 * quantile(&mut total.offsets, 0.95),
+        quantile(&mut total.early_latency, 1.0)
+    );
+    Ok(())
+}
+
+fn print_row(name: &str, files: usize, t: &mut Tally) {
+    let c = t.counters;
+    let side_ok = 1.0 - c.sides_revised as f64 / c.confirmed.max(1) as f64;
+    println!(
+        "{:<16} {:>5} {:>6} {:>8} {:>6} {:>8} {:>7.3} {:>8.2}s {:>8.2}s {:>8.2}s {:>8.2}s",
+        name,
+        files,
+        t.finals,
+        c.published,
+        format!("{:.1}%", 100.0 * c.missed as f64 / t.finals.max(1) as f64),
+        format!(
+            "{:.1}%",
+            100.0 * c.retracted as f64 / c.published.max(1) as f64
+        ),
+        side_ok,
+        quantile(&mut t.early_latency, 0.5),
+        quantile(&mut t.early_latency, 0.99),
+        quantile(&mut t.final_latency, 0.5),
+        quantile(&mut t.final_latency, 0.99),
+    );
+}
