@@ -166,6 +166,12 @@ impl Pipeline {
         self
     }
 
+    /// The detector's hops on the recording's clock, as the live node puts them
+    /// ([`EventDetector::align_hops`]): `t0_ns` is the stamp of the first sample.
+    pub fn align_hops(&mut self, t0_ns: u64) {
+        self.detector.align_hops(t0_ns);
+    }
+
     pub fn push(&mut self, s: ImuSample) {
         self.analysis.samples += 1;
         self.analysis.duration_s = s.t_s;

@@ -73,6 +73,11 @@ impl EarlyContacts {
         }
     }
 
+    /// [`EventDetector::align_hops`] for the early detector.
+    pub fn align_hops(&mut self, t0_ns: u64) {
+        self.detector.align_hops(t0_ns);
+    }
+
     /// One sample of the stream the final detector reads; appends the early contacts found.
     pub fn push(&mut self, s: MotionSample, out: &mut Vec<GaitEvent>) {
         let mut detections = std::mem::take(&mut self.detections);

@@ -41,6 +41,9 @@ pub struct InputSample {
     /// The file's reference orientation (CSV `ref_q_*`, without `axes` only).
     pub reference: Option<Quat>,
     pub movement: bool,
+    /// A recording's stamp of the sample, Unix ns (what a live node sees); None for a CSV and
+    /// with `fs`.
+    pub stamp_ns: Option<u64>,
 }
 
 /// What [`stream_input`] read.
@@ -172,6 +175,7 @@ pub fn stream_input(
                 };
                 let sample = InputSample {
                     imu,
+                    stamp_ns: fs.is_none().then_some(m.stamp),
                     reference: None,
                     movement: true,
                 };
@@ -286,6 +290,7 @@ pub fn stream_input(
         };
         let sample = InputSample {
             imu,
+            stamp_ns: None,
             reference: s.ref_q.filter(|_| axes.is_none()).map(quat::from_array),
             movement: s.movement.unwrap_or(true),
         };
@@ -412,6 +417,7 @@ pub fn stream_arrays(
         let origin = *origin.get_or_insert(t);
         read.samples += 1;
         each(InputSample {
+            stamp_ns: None,
             imu: ImuSample {
                 t_s: t - origin,
                 acc: map(acc),

@@ -114,6 +114,10 @@ pub struct ParameterEstimator {
     /// The last bout closed, and what closing it out of a sample gave (returned with the next
     /// event or at the end).
     closed_bout: Option<u64>,
+    /// The last event's number and bout (ours): a restarted event detector numbers its events
+    /// and bouts from the start again, and its bouts are then counted on from ours.
+    last_event: Option<(u64, u64)>,
+    bout_base: u64,
     pending: Vec<Output>,
     step_index: u64,
     stride_index: u64,
@@ -131,6 +135,9 @@ pub struct EstimatorCounters {
     pub implausible_excursion_bouts: u64,
     /// Events of a bout already closed (arrived over 30 s after its last one): dropped.
     pub late_events: u64,
+    /// Times the event numbers went back (the event detector was restarted): its bouts from
+    /// then on are new ones, not the closed bouts of the same number.
+    pub detector_restarts: u64,
 }
 
 impl ParameterEstimator {
@@ -140,6 +147,8 @@ impl ParameterEstimator {
             samples: Default::default(),
             bout: None,
             closed_bout: None,
+            last_event: None,
+            bout_base: 0,
             pending: Vec::new(),
             step_index: 0,
             stride_index: 0,
@@ -182,8 +191,16 @@ impl ParameterEstimator {
     }
 
     /// A gait event (in time order); returns what it completed.
-    pub fn push_event(&mut self, e: GaitEvent) -> Vec<Output> {
+    pub fn push_event(&mut self, mut e: GaitEvent) -> Vec<Output> {
         let mut out = std::mem::take(&mut self.pending);
+        if let Some((index, bout)) = self.last_event
+            && e.index < index
+        {
+            self.counters.detector_restarts += 1;
+            self.bout_base = (bout + 1).saturating_sub(e.bout);
+        }
+        e.bout += self.bout_base;
+        self.last_event = Some((e.index, e.bout));
         if self.closed_bout.is_some_and(|c| e.bout <= c) {
             self.counters.late_events += 1;
             return out;

@@ -148,7 +148,17 @@ impl NodeOperator for EventDetectorNode {
             self.unstamped += 1;
             return Ok(());
         };
-        let t0 = *self.t0_ns.get_or_insert(ns);
+        let t0 = match self.t0_ns {
+            Some(t0) => t0,
+            None => {
+                // Hops on the stream's clock: a restarted node decides the intervals it
+                // would have (and `gait analyze` does).
+                self.core.align_hops(ns);
+                self.early.align_hops(ns);
+                *self.t0_ns.insert(ns)
+            }
+        };
+        // (A message older than the first is not after it: the core skips it as out of order.)
         let t_s = ns.saturating_sub(t0) as f64 * 1e-9;
         let sample = motion_sample(&m, t_s);
         self.early.push(sample, &mut self.early_contacts);

@@ -53,6 +53,8 @@ pub struct ParameterEstimatorNode {
     t0_ns: Option<u64>,
     /// Messages without a stamp, skipped (a time cannot be made up for them).
     unstamped: u64,
+    /// Events older than the first sample, skipped (after a restart of this node).
+    events_before_samples: u64,
     outputs: Vec<Output>,
 }
 
@@ -76,7 +78,12 @@ impl ParameterEstimatorNode {
         }
     }
 
+    /// The core's event, if it is not before the first sample (a node restarted while the
+    /// detector still held older contacts: there are no samples to measure them on).
     fn event(m: &GaitEventMessage, ns: u64, t0: u64) -> Option<GaitEvent> {
+        if ns < t0 {
+            return None;
+        }
         let kind = match GaitEventType::try_from(m.r#type) {
             Ok(GaitEventType::InitialContact) => EventKind::InitialContact,
             Ok(GaitEventType::FinalContact) => EventKind::FinalContact,
@@ -258,6 +265,7 @@ impl NodeOperator for ParameterEstimatorNode {
             device: device.to_owned(),
             t0_ns: None,
             unstamped: 0,
+            events_before_samples: 0,
             outputs: Vec::new(),
         })
     }
@@ -292,8 +300,12 @@ impl NodeOperator for ParameterEstimatorNode {
                     return Ok(());
                 };
                 // An event before any sample has nothing to be measured on.
-                let Some(t0) = self.t0_ns else { return Ok(()) };
+                let Some(t0) = self.t0_ns else {
+                    self.events_before_samples += 1;
+                    return Ok(());
+                };
                 let Some(e) = Self::event(&m, ns, t0) else {
+                    self.events_before_samples += u64::from(ns < t0);
                     return Ok(());
                 };
                 EstimatorInput::Event(e)
@@ -332,5 +344,7 @@ impl NodeOperator for ParameterEstimatorNode {
         );
         status.set("late_events", c.late_events as f64);
         status.set("unstamped_messages", self.unstamped as f64);
+        status.set("events_before_samples", self.events_before_samples as f64);
+        status.set("detector_restarts", c.detector_restarts as f64);
     }
 }

@@ -1,4 +1,5 @@
 //! The launcher's supervision: ordered stop on Ctrl-C, restart policy, a busy router port.
+use std::path::Path;
 use std::time::Duration;
 
 use gait_e2e::*;
@@ -146,4 +147,200 @@ fn a_restart_is_published_and_counted_downstream() {
         Some(&1.0),
         "{detector:?}"
     );
+}
+
+/// One run of a walk through the analysis graph, with `victim` killed (SIGKILL) at `kill_after`
+/// and restarted: the recording's messages and the wall clock (Unix ns) of the kill.
+fn walk_with_a_kill(
+    walk: &Path,
+    victim: Option<&str>,
+    kill_after: Duration,
+) -> (Vec<gait_io::RecordedMessage>, Option<u64>) {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    let restart = "restart: always, restart_delay_s: 0.2";
+    let launch = write_launch(
+        dir.path(),
+        free_port(),
+        &format!(
+            "  - {{ id: recorder, bin: gait-recorder, params: {{ output: '{}' }} }}\n  - {{ id: parameter-estimator, bin: gait-parameter-estimator, params: {{ leg-length: 0.95 }}, {restart} }}\n  - {{ id: event-detector, bin: gait-event-detector, {restart} }}\n  - {{ id: orientation-filter, bin: gait-orientation-filter, {restart} }}\n  - {{ id: replay, bin: gait-replay, args: ['{}'], params: {{ rate: 8 }}, on_exit: shutdown }}\n",
+            out.display(),
+            walk.display()
+        ),
+    );
+    let launcher = start_launch(&launch);
+    let mut killed_at = None;
+    if let Some(victim) = victim {
+        std::thread::sleep(kill_after);
+        let pid = child_named(launcher.id(), &format!("gait-{victim}"))
+            .unwrap_or_else(|| panic!("no {victim} running"));
+        killed_at = Some(
+            std::time::SystemTime::now()
+                .duration_since(std::time::UNIX_EPOCH)
+                .unwrap()
+                .as_nanos() as u64,
+        );
+        nix::sys::signal::kill(
+            nix::unistd::Pid::from_raw(pid),
+            nix::sys::signal::Signal::SIGKILL,
+        )
+        .unwrap();
+    }
+    let output = launcher.wait_with_output().unwrap();
+    assert!(output.status.success(), "{}", text(&output));
+    let recording = gait_io::Recording::open(&only_recording(&out)).unwrap();
+    (recording.messages().unwrap(), killed_at)
+}
+
+/// kill -9 of any analysis node, restarted by the launcher, costs only what was inside it and
+/// the time it was away: the contacts, their sides and the steps of the session equal those of
+/// the same walk without the kill, but for the ones in the detector's window before the kill
+/// (a contact waits up to 6.85 s for its side) and in the outage. The restarted nodes come back
+/// in step: the detector's intervals and the gate's blocks lie on the stream's clock, and the
+/// estimator takes a restarted detector's bouts as new ones. (A restarted orientation filter
+/// converges again: step lengths differ by millimetres for seconds after it, as checked.)
+#[test]
+fn a_killed_analysis_node_costs_only_its_outage() {
+    use gait_schemas::Stamped;
+    use gait_schemas::v1::{GaitEvent, GaitEventType, ImuCalibrated, Step};
+    use prost::Message;
+    let Some(csv) = shared_data("mobgap-lab/HA-001_Test11_Trial1.imu.csv") else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let walk = dir.path().join("walk.mcap");
+    let imported = gait(&[
+        "import",
+        &csv.to_string_lossy(),
+        "--axes",
+        "x=up,y=right,z=forward",
+        "--start-time",
+        "2024-01-01T10:00:00.123Z",
+        "-o",
+        &walk.to_string_lossy(),
+    ]);
+    assert!(imported.status.success(), "{}", text(&imported));
+    let victims = [
+        None,
+        Some("orientation-filter"),
+        Some("event-detector"),
+        Some("parameter-estimator"),
+    ];
+    // The four runs at once (8× real time: ~20 s each).
+    let runs: Vec<_> = std::thread::scope(|s| {
+        let handles: Vec<_> = victims
+            .iter()
+            .map(|v| {
+                let walk = &walk;
+                s.spawn(move || walk_with_a_kill(walk, *v, Duration::from_secs(6)))
+            })
+            .collect();
+        handles.into_iter().map(|h| h.join().unwrap()).collect()
+    });
+    type Contacts = Vec<(u64, i32)>;
+    /// Contacts (stamp, side), steps (stamp, length), the recorder's clock (log time, stamp).
+    type Streams = (Contacts, Vec<(u64, f64)>, Vec<(u64, u64)>);
+    let read = |messages: &[gait_io::RecordedMessage]| -> Streams {
+        let (mut contacts, mut steps, mut clock) = (Vec::new(), Vec::new(), Vec::new());
+        for m in messages {
+            match m.topic.as_str() {
+                "gait/lb01/events" => {
+                    let e = GaitEvent::decode(m.data.as_slice()).unwrap();
+                    if e.r#type == GaitEventType::InitialContact as i32 {
+                        contacts.push((e.stamp_ns().unwrap(), e.side));
+                    }
+                }
+                "gait/lb01/steps" => {
+                    let s = Step::decode(m.data.as_slice()).unwrap();
+                    steps.push((s.stamp_ns().unwrap(), s.step_length_m));
+                }
+                "gait/lb01/imu/calibrated" => {
+                    let c = ImuCalibrated::decode(m.data.as_slice()).unwrap();
+                    clock.push((m.log_time, c.stamp_ns().unwrap()));
+                }
+                _ => {}
+            }
+        }
+        (contacts, steps, clock)
+    };
+    let (control, control_steps, _) = read(&runs[0].0);
+    assert!(control.len() >= 90, "{} contacts", control.len());
+    for (victim, (messages, killed_at)) in victims.iter().zip(&runs).skip(1) {
+        let victim = victim.unwrap();
+        let (contacts, steps, clock) = read(messages);
+        // The stream's time when the node was killed, and when it was back (its first status
+        // after the kill), from the recorder's clock.
+        let stream_at = |wall: u64| {
+            clock
+                .iter()
+                .filter(|(log, _)| *log <= wall)
+                .map(|(_, stamp)| *stamp)
+                .max()
+                .unwrap()
+        };
+        let killed = stream_at(killed_at.unwrap());
+        let back = messages
+            .iter()
+            .filter(|m| m.topic == format!("gait/lb01/status/{victim}"))
+            .map(|m| m.log_time)
+            .find(|&t| t > killed_at.unwrap())
+            .map(stream_at)
+            .unwrap_or_else(|| panic!("{victim} did not come back"));
+        // The detector's window before the kill, and one after the outage (a restarted
+        // detector has no samples before it; a restarted filter converges).
+        let (from, to) = (killed - 7_000_000_000, back + 3_000_000_000);
+        let outside = |t: &u64| *t < from || *t > to;
+        let only = |a: &Contacts, b: &Contacts| -> Vec<u64> {
+            a.iter().filter(|x| !b.contains(x)).map(|x| x.0).collect()
+        };
+        let lost = only(&control, &contacts);
+        let extra = only(&contacts, &control);
+        let secs = |t: u64| (t as f64 - killed as f64) * 1e-9;
+        eprintln!(
+            "{victim}: back {:.1} s after the kill (stream time); {} contacts lost, {} extra, from {:.1} to {:.1} s around it",
+            secs(back),
+            lost.len(),
+            extra.len(),
+            lost.iter()
+                .chain(&extra)
+                .map(|&t| secs(t))
+                .fold(f64::INFINITY, f64::min),
+            lost.iter()
+                .chain(&extra)
+                .map(|&t| secs(t))
+                .fold(f64::NEG_INFINITY, f64::max),
+        );
+        let wrong: Vec<f64> = lost
+            .iter()
+            .chain(&extra)
+            .filter(|t| outside(t))
+            .map(|&t| secs(t))
+            .collect();
+        assert!(
+            wrong.is_empty(),
+            "{victim}: contacts differ outside the outage at {wrong:?} s from the kill"
+        );
+        assert!(lost.len() <= 12, "{victim}: {} contacts lost", lost.len());
+        // Steps outside the window: the same ones, of the same length (to 1e-9 m), but that a
+        // restarted orientation filter converges again: within 3 cm for 10 s, then 1 mm.
+        let tolerance = |t: u64| match victim {
+            "orientation-filter" if t < back + 10_000_000_000 => 0.03,
+            "orientation-filter" => 1e-3,
+            _ => 1e-9,
+        };
+        for (t, length) in control_steps.iter().filter(|(t, _)| outside(t)) {
+            let other = steps.iter().find(|(u, _)| u == t).unwrap_or_else(|| {
+                panic!(
+                    "{victim}: the step ending {:.2} s from the kill is missing",
+                    secs(*t)
+                )
+            });
+            assert!(
+                (other.1 - length).abs() <= tolerance(*t) || (other.1.is_nan() && length.is_nan()),
+                "{victim}: step at {:.2} s: {} vs {length} m",
+                secs(*t),
+                other.1
+            );
+        }
+    }
 }

@@ -12,8 +12,12 @@ pub const GATE_HZ: f64 = 25.0;
 pub(super) struct Gate {
     /// Samples per block.
     m: usize,
-    /// The block being filled: sums of time, vertical acceleration and yaw rate, and count.
+    /// Where the blocks start: at `phase` + whole blocks (s), and the sampling rate.
+    grid: (f64, f64),
+    /// The block being filled: sums of time, vertical acceleration and yaw rate, and count,
+    /// and its number on the grid.
     partial: (f64, f64, f64, usize),
+    block: Option<i64>,
     /// Block means; `base` is the absolute block index of element 0.
     t: Vec<f64>,
     av: Vec<f64>,
@@ -24,9 +28,16 @@ pub(super) struct Gate {
 }
 
 impl Gate {
-    /// Block size for a sampling rate `fs`.
-    pub fn set_rate(&mut self, fs: f64) {
-        self.m = ((fs / GATE_HZ).round() as usize).max(1);
+    /// Samples per block at a sampling rate `fs`.
+    pub fn block_size(fs: f64) -> usize {
+        ((fs / GATE_HZ).round() as usize).max(1)
+    }
+
+    /// The sampling rate, and where the blocks start: at `phase_s` and whole blocks from it
+    /// (the stream's time of sample 0 for blocks counted from it).
+    pub fn set_rate(&mut self, fs: f64, phase_s: f64) {
+        self.m = Self::block_size(fs);
+        self.grid = (phase_s, fs);
     }
 
     /// The gate's own rate, Hz.
@@ -40,6 +51,7 @@ impl Gate {
         self.av.clear();
         self.yaw.clear();
         self.partial = (0.0, 0.0, 0.0, 0);
+        self.block = None;
         self.turn.clear();
     }
 
@@ -47,15 +59,32 @@ impl Gate {
         if self.m == 0 {
             return;
         }
+        // The sample's number on the grid (rounded: stamps jitter), and its block's.
+        let (phase, fs) = self.grid;
+        let n = ((t - phase) * fs).round() as i64;
+        let m = self.m as i64;
+        let block = n.div_euclid(m);
+        if self.block.is_some_and(|b| b != block) {
+            self.flush();
+        }
+        self.block = Some(block);
         let p = &mut self.partial;
         *p = (p.0 + t, p.1 + av, p.2 + yaw, p.3 + 1);
-        if p.3 == self.m {
+        if n.rem_euclid(m) == m - 1 || p.3 >= self.m {
+            self.flush();
+        }
+    }
+
+    fn flush(&mut self) {
+        let p = self.partial;
+        if p.3 > 0 {
             let n = p.3 as f64;
             self.t.push(p.0 / n);
             self.av.push(p.1 / n);
             self.yaw.push(p.2 / n);
-            self.partial = (0.0, 0.0, 0.0, 0);
         }
+        self.partial = (0.0, 0.0, 0.0, 0);
+        self.block = None;
     }
 
     /// Drops the blocks before `t_s`.

@@ -196,6 +196,9 @@ pub struct EventDetector {
     turn_index: u64,
     kernels: Kernels,
     scratch: Scratch,
+    /// Hop boundaries lie at this time plus whole hops (see [`EventDetector::align_hops`]).
+    grid_phase_s: f64,
+    t0_ns: Option<u64>,
     /// Contacts after a held one that vote on its side (`side_vote_contacts`; 0 for the early
     /// contacts of [`crate::early`], whose vote looks only back).
     vote_ahead: usize,
@@ -234,9 +237,48 @@ impl EventDetector {
             turn_index: 0,
             kernels: Kernels::default(),
             scratch: Scratch::default(),
+            grid_phase_s: 0.0,
+            t0_ns: None,
             vote_ahead: p.side_vote_contacts,
             counters: DetectorCounters::default(),
         }
+    }
+
+    /// Puts the hop boundaries at whole hops of the stream's own clock (Unix time), `t0_ns`
+    /// being the stamp of the sample at t = 0: a detector started later in the stream (a
+    /// restarted node) then decides the same intervals as one that saw it from the start, and
+    /// finds the same contacts. Without it the boundaries are whole hops from t = 0. Before the
+    /// first sample only.
+    pub fn align_hops(&mut self, t0_ns: u64) {
+        let hop_ns = (self.p.hop_s * 1e9).round() as u64;
+        if hop_ns > 0 && self.t0.is_none() {
+            self.grid_phase_s = -((t0_ns % hop_ns) as f64) * 1e-9;
+            self.t0_ns = Some(t0_ns);
+        }
+    }
+
+    /// Where the gate's blocks start: on the stream's clock, as the hops (whole multiples of
+    /// both a block and a hop from a Unix time that is a whole number of them), so that a
+    /// restarted node's blocks are its first run's; from t = 0 without [`Self::align_hops`].
+    fn block_phase_s(&self, fs: f64) -> f64 {
+        let Some(t0_ns) = self.t0_ns else { return 0.0 };
+        let m = Gate::block_size(fs) as u64;
+        let per_hop = ((self.p.hop_s * fs).round() as u64).max(1);
+        let (mut a, mut b) = (m, per_hop);
+        while b != 0 {
+            (a, b) = (b, a % b);
+        }
+        let period_ns = ((m / a * per_hop) as f64 / fs * 1e9).round() as u64;
+        if period_ns == 0 {
+            return 0.0;
+        }
+        -((t0_ns % period_ns) as f64) * 1e-9
+    }
+
+    /// The hop boundary at or before `t`.
+    fn hop_floor(&self, t: f64) -> f64 {
+        let phase = self.grid_phase_s;
+        phase + ((t - phase) / self.p.hop_s).floor() * self.p.hop_s
     }
 
     /// Sides voted only by the contacts before each one (and its own evidence), so that a
@@ -268,7 +310,7 @@ impl EventDetector {
         self.counters.samples += 1;
         if self.t0.is_none() {
             self.t0 = Some(s.t_s);
-            self.next_s = s.t_s;
+            self.next_s = self.hop_floor(s.t_s);
         }
         // A long gap is cut also before the rate is known: otherwise the hops over it (a time
         // stamp years ahead) would take minutes.
@@ -285,7 +327,7 @@ impl EventDetector {
                 self.scratch.smooth_cache.clear();
                 self.scratch.smooth2_cache.clear();
                 self.fc_candidates.clear();
-                self.next_s = s.t_s;
+                self.next_s = self.hop_floor(s.t_s);
             } else if missing >= 2 {
                 self.counters.interpolated_samples += missing - 1;
                 for k in 1..missing {
@@ -379,8 +421,9 @@ impl EventDetector {
     /// The sampling rate, known from the first samples; the gate takes them all.
     fn set_rate(&mut self, fs: f64) {
         self.fs = Some(fs);
+        let phase = self.block_phase_s(fs);
         let gate = &mut self.scratch.gate;
-        gate.set_rate(fs);
+        gate.set_rate(fs, phase);
         let (t, av, yaw) = (self.window.t(), self.window.av(), self.window.yaw());
         for i in 0..t.len() {
             gate.push(t[i], av[i], yaw[i]);

@@ -302,3 +302,40 @@ fn pelvis_rotation_is_about_the_strides_heading_in_a_curve() {
         }
     }
 }
+
+#[test]
+fn a_restarted_detector_s_bouts_are_new_bouts_not_late_ones() {
+    // A walk of nine contacts (bout 1), 40 s of standing (the bout closes 30 s after its last
+    // contact), then the detector restarts: its event numbers and bouts begin again, and its
+    // walk is a bout of its own, not late events of the closed bout 1.
+    let mut core = ParameterEstimator::new(EstimatorParams::default());
+    let mut out = Vec::new();
+    let walk = |from: f64| (0..9).map(move |k| from + 0.55 * k as f64);
+    let contacts: Vec<(f64, u64)> = walk(1.0).zip(1..).chain(walk(50.0).zip(1..)).collect();
+    let mut next = contacts.iter().enumerate().peekable();
+    for i in 0..6000 {
+        let t = i as f64 / 100.0;
+        let walking = t < 7.0 || (49.0..56.0).contains(&t);
+        core.push_sample(pelvis(t, if walking { 1.0 } else { 0.0 }, 0.0));
+        while let Some((k, &(tc, index))) = next.next_if(|(_, (tc, _))| *tc + 2.0 <= t) {
+            let side = if k % 2 == 0 { Side::Left } else { Side::Right };
+            out.extend(core.push_event(GaitEvent {
+                index,
+                ..contact(tc, side)
+            }));
+        }
+    }
+    out.extend(core.finish());
+    let bouts: Vec<&Bout> = out
+        .iter()
+        .filter_map(|o| match o {
+            Output::Bout(b) => Some(b),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(bouts.len(), 2, "{:?}", core.counters);
+    assert_eq!(bouts[0].n_steps, bouts[1].n_steps);
+    assert!(bouts[1].index > bouts[0].index);
+    assert_eq!(core.counters.late_events, 0);
+    assert_eq!(core.counters.detector_restarts, 1);
+}
