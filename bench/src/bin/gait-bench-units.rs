@@ -95,6 +95,8 @@ struct Recorded {
     messages: u64,
     gaps: u64,
     per_stream: BTreeMap<String, u64>,
+    /// The recorder's log time minus the sample's stamp of the orientation messages, ms.
+    orientation_lag_ms: Vec<f64>,
     node_gaps: u64,
     node_dropped: u64,
     nodes_reporting: usize,
@@ -122,10 +124,17 @@ fn read_recording(dir: &Path) -> anyhow::Result<Recorded> {
             let s = NodeStatus::decode(m.data)?;
             last_status.insert(m.topic.to_owned(), s);
         }
-        if let Some(seq) = HeaderOnly::decode(m.data)
-            .ok()
-            .and_then(|h| h.header)
-            .map(|h| h.seq)
+        let header = HeaderOnly::decode(m.data).ok().and_then(|h| h.header);
+        if m.topic.ends_with("/orientation")
+            && let Some(stamp) = header
+                .as_ref()
+                .and_then(|h| h.stamp.as_ref())
+                .and_then(gait_schemas::time::ns_from_timestamp)
+        {
+            r.orientation_lag_ms
+                .push((m.log_time as f64 - stamp as f64) * 1e-6);
+        }
+        if let Some(seq) = header.map(|h| h.seq)
             && let Some(last) = last_seq.insert(m.topic.to_owned(), seq)
             && seq > last + 1
         {
@@ -223,6 +232,20 @@ fn main() -> anyhow::Result<()> {
         println!(
             "  loss: {} recorded-sequence gaps in {} recorded messages; nodes' input gaps {} and drops {} ({} nodes' last status)",
             rec.gaps, rec.messages, rec.node_gaps, rec.node_dropped, rec.nodes_reporting
+        );
+        let mut lag = rec.orientation_lag_ms.clone();
+        lag.sort_by(f64::total_cmp);
+        let q = |p: f64| {
+            lag.get(((lag.len().max(1) - 1) as f64 * p) as usize)
+                .copied()
+                .unwrap_or(f64::NAN)
+        };
+        println!(
+            "  lag from a sample's stamp to its orientation in the recorder, ms: p50 {:.0}, p95 {:.0}, p99 {:.0}, max {:.0}",
+            q(0.5),
+            q(0.95),
+            q(0.99),
+            q(1.0)
         );
         println!(
             "  recorded: imu/raw {raw}, imu/calibrated {calibrated}, orientation {orientation}, events {events} ({:.0} raw samples/s per unit)",
