@@ -97,21 +97,146 @@ impl<'a> Session<'a> {
 
     /// The thesis's table 4.3 in words: the session's parameters, left and right.
     pub fn table(&self) -> String {
-        let a = *self;
+        let mut totals = SessionTotals::default();
+        for b in self.bouts {
+            let steps: Vec<Step> = self
+                .steps
+                .iter()
+                .filter(|s| s.bout == b.index)
+                .copied()
+                .collect();
+            let strides: Vec<Stride> = self
+                .strides
+                .iter()
+                .filter(|s| s.bout == b.index)
+                .copied()
+                .collect();
+            totals.add_bout(b, &steps, &strides);
+        }
+        totals.turns = self.turns;
+        totals.table()
+    }
+}
+
+/// A running mean and standard deviation (Welford), of the finite values given.
+#[derive(Debug, Clone, Copy, Default)]
+struct Running {
+    n: usize,
+    mean: f64,
+    m2: f64,
+}
+
+impl Running {
+    fn add(&mut self, x: f64) {
+        if !x.is_finite() {
+            return;
+        }
+        self.n += 1;
+        let d = x - self.mean;
+        self.mean += d / self.n as f64;
+        self.m2 += d * (x - self.mean);
+    }
+
+    /// As [`Stat::of`] the same values.
+    fn stat(&self) -> Stat {
+        match self.n {
+            0 => Stat {
+                mean: f64::NAN,
+                sd: f64::NAN,
+                count: 0,
+            },
+            n => Stat {
+                mean: self.mean,
+                sd: if n > 1 {
+                    (self.m2 / (n - 1) as f64).sqrt()
+                } else {
+                    0.0
+                },
+                count: n,
+            },
+        }
+    }
+}
+
+/// The session's table kept as running sums, bout by bout, so that a node running for days keeps
+/// none of its steps (the parameter-estimator node); [`Session::table`] is the same table of the
+/// steps held.
+#[derive(Debug, Clone, Default)]
+pub struct SessionTotals {
+    bouts: usize,
+    reported_steps: usize,
+    walking_s: f64,
+    pub turns: usize,
+    steps: Running,
+    strides: usize,
+    /// Per side (left, right): step length, step time; stride length, time, stance, swing,
+    /// double support.
+    by_side: [[Running; 7]; 2],
+    stride_length: Running,
+    stance_percent: Running,
+    distance_m: f64,
+    distance_time_s: f64,
+}
+
+impl SessionTotals {
+    /// Bouts added.
+    pub fn bouts(&self) -> usize {
+        self.bouts
+    }
+
+    /// A reported bout with its steps and strides (those of other bouts are ignored): its
+    /// steady-state steps and strides are summed as [`Session::steady`] chooses them.
+    pub fn add_bout(&mut self, bout: &Bout, steps: &[Step], strides: &[Stride]) {
+        let one = Session {
+            steps,
+            strides,
+            bouts: std::slice::from_ref(bout),
+            turns: 0,
+        };
+        self.bouts += 1;
+        self.reported_steps += one.reported_steps();
+        self.walking_s += bout.end_s - bout.start_s;
+        let (steady_steps, steady_strides) = one.steady();
+        let side = |s: Side| match s {
+            Side::Left => Some(0),
+            Side::Right => Some(1),
+            Side::Unknown => None,
+        };
+        for st in steady_steps {
+            self.steps.add(st.duration_s);
+            if let Some(k) = side(st.side) {
+                self.by_side[k][0].add(st.length_m);
+                self.by_side[k][1].add(st.duration_s);
+            }
+        }
+        for st in steady_strides {
+            self.strides += 1;
+            self.stride_length.add(st.length_m);
+            if let Some(x) = st.stance_s {
+                self.stance_percent.add(100.0 * x / st.duration_s);
+            }
+            if st.length_m.is_finite() {
+                self.distance_m += st.length_m;
+                self.distance_time_s += st.duration_s;
+            }
+            if let Some(k) = side(st.side) {
+                let row = &mut self.by_side[k];
+                row[2].add(st.length_m);
+                row[3].add(st.duration_s);
+                for (i, v) in [(4, st.stance_s), (5, st.swing_s), (6, st.double_support_s)] {
+                    if let Some(v) = v {
+                        row[i].add(v);
+                    }
+                }
+            }
+        }
+    }
+
+    /// The thesis's table 4.3 in words: the session's parameters, left and right.
+    pub fn table(&self) -> String {
         let mut s = String::new();
-        let (steps, strides) = self.steady();
-        let sum = self.summary();
-        let side_stat = |side: Side, f: &dyn Fn(&Step) -> f64| {
-            Stat::of(steps.iter().filter(|s| s.side == side).map(|s| f(s)))
-        };
-        let stride_stat = |side: Side, f: &dyn Fn(&Stride) -> Option<f64>| {
-            Stat::of(
-                strides
-                    .iter()
-                    .filter(|s| s.side == side)
-                    .filter_map(|s| f(s)),
-            )
-        };
+        let step_time = self.steps.stat();
+        let stance_percent = self.stance_percent.stat().mean;
         let fmt = |st: Stat, p: usize| {
             if st.count == 0 {
                 "—".to_owned()
@@ -122,59 +247,30 @@ impl<'a> Session<'a> {
         let _ = writeln!(
             s,
             "{} walking bout(s), {} steps, {:.1} s walking, {} turn(s); figures over the {} steps and {} strides in steady state (each bout's first and last step left out)",
-            a.bouts.len(),
-            self.reported_steps(),
-            sum.walking_s,
-            a.turns,
-            sum.steps,
-            sum.strides,
+            self.bouts,
+            self.reported_steps,
+            self.walking_s,
+            self.turns,
+            step_time.count,
+            self.strides,
         );
         let _ = writeln!(s, "{:<28} {:>18} {:>18}", "parameter", "left", "right");
-        let row = |s: &mut String, name: &str, l: String, r: String| {
+        let rows = [
+            ("step length (m)", 2),
+            ("step time (s)", 3),
+            ("stride length (m)", 2),
+            ("stride time (s)", 3),
+            ("stance (s)", 3),
+            ("swing (s)", 3),
+            ("double support (s)", 3),
+        ];
+        for (i, (name, p)) in rows.into_iter().enumerate() {
+            let (l, r) = (
+                fmt(self.by_side[0][i].stat(), p),
+                fmt(self.by_side[1][i].stat(), p),
+            );
             let _ = writeln!(s, "{name:<28} {l:>18} {r:>18}");
-        };
-        row(
-            &mut s,
-            "step length (m)",
-            fmt(side_stat(Side::Left, &|x| x.length_m), 2),
-            fmt(side_stat(Side::Right, &|x| x.length_m), 2),
-        );
-        row(
-            &mut s,
-            "step time (s)",
-            fmt(side_stat(Side::Left, &|x| x.duration_s), 3),
-            fmt(side_stat(Side::Right, &|x| x.duration_s), 3),
-        );
-        row(
-            &mut s,
-            "stride length (m)",
-            fmt(stride_stat(Side::Left, &|x| Some(x.length_m)), 2),
-            fmt(stride_stat(Side::Right, &|x| Some(x.length_m)), 2),
-        );
-        row(
-            &mut s,
-            "stride time (s)",
-            fmt(stride_stat(Side::Left, &|x| Some(x.duration_s)), 3),
-            fmt(stride_stat(Side::Right, &|x| Some(x.duration_s)), 3),
-        );
-        row(
-            &mut s,
-            "stance (s)",
-            fmt(stride_stat(Side::Left, &|x| x.stance_s), 3),
-            fmt(stride_stat(Side::Right, &|x| x.stance_s), 3),
-        );
-        row(
-            &mut s,
-            "swing (s)",
-            fmt(stride_stat(Side::Left, &|x| x.swing_s), 3),
-            fmt(stride_stat(Side::Right, &|x| x.swing_s), 3),
-        );
-        row(
-            &mut s,
-            "double support (s)",
-            fmt(stride_stat(Side::Left, &|x| x.double_support_s), 3),
-            fmt(stride_stat(Side::Right, &|x| x.double_support_s), 3),
-        );
+        }
         let f = |v: f64, p: usize| {
             if v.is_finite() {
                 format!("{v:.p$}")
@@ -185,12 +281,12 @@ impl<'a> Session<'a> {
         let _ = writeln!(
             s,
             "cadence {} steps/min, walking speed {} m/s, stride length {} m, stance {} % / swing {} % of the cycle, step-time CV {} %",
-            f(sum.cadence, 1),
-            f(sum.speed, 2),
-            f(sum.stride_length, 2),
-            f(sum.stance_percent, 1),
-            f(100.0 - sum.stance_percent, 1),
-            f(sum.step_time_cv, 1)
+            f(60.0 / step_time.mean, 1),
+            f(self.distance_m / self.distance_time_s, 2),
+            f(self.stride_length.stat().mean, 2),
+            f(stance_percent, 1),
+            f(100.0 - stance_percent, 1),
+            f(100.0 * step_time.sd / step_time.mean, 1)
         );
         s
     }

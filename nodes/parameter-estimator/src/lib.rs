@@ -44,9 +44,11 @@ pub enum Input {
 pub struct ParameterEstimatorNode {
     core: ParameterEstimator,
     /// Everything sent, for the end-of-session table.
-    steps_done: Vec<gait_model::Step>,
-    strides_done: Vec<gait_model::Stride>,
-    bouts_done: Vec<gait_model::Bout>,
+    /// The end-of-session table as running sums, and the steps and strides of the bouts not yet
+    /// closed (memory stays flat however long the session).
+    totals: gait_parameters::session::SessionTotals,
+    open_steps: Vec<gait_model::Step>,
+    open_strides: Vec<gait_model::Stride>,
     turns: usize,
     device: String,
     /// The stamp of the first sample: the core's times count from it.
@@ -129,7 +131,7 @@ impl ParameterEstimatorNode {
                         s.duration_s,
                         60.0 / s.duration_s
                     );
-                    self.steps_done.push(s);
+                    self.open_steps.push(s);
                     let m = StepMessage {
                         header: header(s.end_s, &self.device),
                         step_index: s.index,
@@ -147,7 +149,7 @@ impl ParameterEstimatorNode {
                     out.send(STEPS, m)?;
                 }
                 Output::Stride(s) => {
-                    self.strides_done.push(s);
+                    self.open_strides.push(s);
                     let m = StrideMessage {
                         header: header(s.end_s, &self.device),
                         stride_index: s.index,
@@ -168,7 +170,10 @@ impl ParameterEstimatorNode {
                     out.send(STRIDES, m)?;
                 }
                 // Not a bout: its steps went out already, the status counts it.
-                Output::LeftOut(_) => {}
+                Output::LeftOut(b) => {
+                    self.open_steps.retain(|s| s.bout != b.index);
+                    self.open_strides.retain(|s| s.bout != b.index);
+                }
                 Output::Bout(b) => {
                     println!(
                         "bout {}: {} steps in {:.1} s, cadence {:.1} steps/min, speed {:.2} m/s, stride length {:.2} m",
@@ -179,7 +184,21 @@ impl ParameterEstimatorNode {
                         b.walking_speed_mps,
                         b.stride_length_m.mean
                     );
-                    self.bouts_done.push(b.clone());
+                    let (steps, strides) = (
+                        self.open_steps
+                            .iter()
+                            .filter(|s| s.bout == b.index)
+                            .copied()
+                            .collect::<Vec<_>>(),
+                        self.open_strides
+                            .iter()
+                            .filter(|s| s.bout == b.index)
+                            .copied()
+                            .collect::<Vec<_>>(),
+                    );
+                    self.totals.add_bout(&b, &steps, &strides);
+                    self.open_steps.retain(|s| s.bout > b.index);
+                    self.open_strides.retain(|s| s.bout > b.index);
                     let m = WalkingBout {
                         header: header(b.end_s, &self.device),
                         bout_index: b.index,
@@ -258,9 +277,9 @@ impl NodeOperator for ParameterEstimatorNode {
         };
         Ok(ParameterEstimatorNode {
             core: ParameterEstimator::new(params),
-            steps_done: Vec::new(),
-            strides_done: Vec::new(),
-            bouts_done: Vec::new(),
+            totals: Default::default(),
+            open_steps: Vec::new(),
+            open_strides: Vec::new(),
             turns: 0,
             device: device.to_owned(),
             t0_ns: None,
@@ -322,14 +341,9 @@ impl NodeOperator for ParameterEstimatorNode {
         let mut outputs = Vec::new();
         Operator::finish(&mut self.core, &mut outputs);
         self.send(&mut outputs, out)?;
-        let session = gait_parameters::session::Session {
-            steps: &self.steps_done,
-            strides: &self.strides_done,
-            bouts: &self.bouts_done,
-            turns: self.turns,
-        };
-        if !self.bouts_done.is_empty() {
-            println!("\n{}", session.table());
+        self.totals.turns = self.turns;
+        if self.totals.bouts() > 0 {
+            println!("\n{}", self.totals.table());
         }
         Ok(())
     }

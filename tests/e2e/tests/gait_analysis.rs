@@ -80,6 +80,27 @@ fn live_graph_gives_the_offline_analysis() {
     );
     let offline_ics = contacts(&offline);
     assert!(offline_ics.len() >= 8, "{offline_ics:?}");
+    // The parameter estimator's end-of-session table (kept as running sums, bout by bout) is
+    // `gait analyze`'s, line for line.
+    let log = text(&output);
+    let printed = text(&gait(&[
+        "analyze",
+        &walk.to_string_lossy(),
+        "--leg-length",
+        "0.964",
+    ]));
+    let table: Vec<&str> = printed
+        .lines()
+        .skip_while(|l| !l.contains("walking bout(s)"))
+        .take(10)
+        .collect();
+    assert_eq!(table.len(), 10, "{printed}");
+    for line in table {
+        assert!(
+            log.contains(line),
+            "{line}\nnot in the launch's output:\n{log}"
+        );
+    }
     assert_eq!(
         live_ics.len(),
         offline_ics.len(),
