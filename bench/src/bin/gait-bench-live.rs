@@ -10,9 +10,7 @@ use std::path::PathBuf;
 
 use clap::Parser;
 use gait_analysis::pipeline::motion;
-use gait_events::{
-    Detection, DetectorParams, EarlyContacts, EventDetector, EventKind, GaitEvent, early,
-};
+use gait_events::{Detection, DetectorParams, EarlyContacts, EventDetector, EventKind, early};
 use gait_model::Operator;
 use gait_orientation::estimator::{Algorithm, EstimatorConfig, OrientationEstimator};
 
@@ -33,81 +31,65 @@ struct Tally {
     counters: gait_events::EarlyCounters,
 }
 
+impl Tally {
+    fn add(&mut self, other: &Tally) {
+        self.final_latency.extend(&other.final_latency);
+        self.early_latency.extend(&other.early_latency);
+        self.offsets.extend(&other.offsets);
+        self.finals += other.finals;
+        let (a, b) = (&mut self.counters, other.counters);
+        a.published += b.published;
+        a.confirmed += b.confirmed;
+        a.sides_revised += b.sides_revised;
+        a.retracted += b.retracted;
+        a.missed += b.missed;
+    }
+}
+
 fn run(samples: &[gait_model::ImuSample], tally: &mut Tally) {
-    let params = DetectorParams::default();
+    // The detector's input, as the node gets it from the orientation filter.
     let mut orientation = OrientationEstimator::new(EstimatorConfig::improved(Algorithm::BasicVqf));
-    let mut detector = EventDetector::new(params);
-    let mut early = EarlyContacts::new(&params);
-    let (mut estimates, mut detections, mut earlies) = (Vec::new(), Vec::new(), Vec::new());
-    let mut all_early: Vec<GaitEvent> = Vec::new();
-    let mut on_final = |e: GaitEvent, early: &mut EarlyContacts, all_early: &[GaitEvent]| {
-        tally.finals += 1;
-        tally.final_latency.push(e.decided_at_s - e.t_s);
-        if let Some(index) = early.revise(&e).confirms
-            && let Some(x) = all_early.iter().rev().find(|x| x.index == index)
-        {
-            tally.offsets.push((x.t_s - e.t_s).abs());
-        }
-    };
-    let mut feed = |estimates: &mut Vec<_>,
-                    detections: &mut Vec<Detection>,
-                    earlies: &mut Vec<GaitEvent>,
-                    detector: &mut EventDetector,
-                    early: &mut EarlyContacts,
-                    all_early: &mut Vec<GaitEvent>| {
-        for est in estimates.drain(..) {
-            let (m, _) = motion(&est);
-            early.push(m, earlies);
-            detector.push_into(m, detections);
-            all_early.append(earlies);
-            for d in detections.drain(..) {
-                if let Detection::Event(e) = d
-                    && e.kind == EventKind::InitialContact
-                {
-                    on_final(e, early, all_early);
-                }
-            }
-        }
-    };
+    let mut estimates = Vec::new();
     for s in samples {
         Operator::push(&mut orientation, *s, &mut estimates);
-        feed(
-            &mut estimates,
-            &mut detections,
-            &mut earlies,
-            &mut detector,
-            &mut early,
-            &mut all_early,
-        );
     }
     Operator::finish(&mut orientation, &mut estimates);
-    feed(
-        &mut estimates,
-        &mut detections,
-        &mut earlies,
-        &mut detector,
-        &mut early,
-        &mut all_early,
-    );
-    early.finish(&mut earlies);
-    all_early.append(&mut earlies);
-    for d in detector.finish() {
-        if let Detection::Event(e) = d
-            && e.kind == EventKind::InitialContact
-        {
-            on_final(e, &mut early, &all_early);
+    let params = DetectorParams::default();
+    let mut detector = EventDetector::new(params);
+    let mut early = EarlyContacts::new(&params);
+    let (mut detections, mut earlies) = (Vec::new(), Vec::new());
+    for (i, est) in estimates.iter().enumerate() {
+        let (m, _) = motion(est);
+        early.push(m, &mut earlies);
+        detector.push_into(m, &mut detections);
+        if i + 1 == estimates.len() {
+            early.finish(&mut earlies);
+            detections.extend(detector.finish());
+        }
+        // The final contacts after the early ones of the same sample, as the node sends them.
+        for d in detections.drain(..) {
+            let Detection::Event(e) = d else { continue };
+            if e.kind != EventKind::InitialContact {
+                continue;
+            }
+            tally.finals += 1;
+            tally.final_latency.push(e.decided_at_s - e.t_s);
+            if let Some(index) = early.revise(&e).confirms
+                && let Some(x) = earlies.iter().rev().find(|x| x.index == index)
+            {
+                tally.offsets.push((x.t_s - e.t_s).abs());
+            }
         }
     }
     early.close();
     tally
         .early_latency
-        .extend(all_early.iter().map(|e| e.decided_at_s - e.t_s));
-    let (a, b) = (&mut tally.counters, early.counters);
-    a.published += b.published;
-    a.confirmed += b.confirmed;
-    a.sides_revised += b.sides_revised;
-    a.retracted += b.retracted;
-    a.missed += b.missed;
+        .extend(earlies.iter().map(|e| e.decided_at_s - e.t_s));
+    let one = Tally {
+        counters: early.counters,
+        ..Tally::default()
+    };
+    tally.add(&one);
 }
 
 fn quantile(v: &mut [f64], q: f64) -> f64 {
@@ -159,16 +141,7 @@ fn main() -> anyhow::Result<()> {
             files.len(),
             &mut tally,
         );
-        total.final_latency.extend(&tally.final_latency);
-        total.early_latency.extend(&tally.early_latency);
-        total.offsets.extend(&tally.offsets);
-        total.finals += tally.finals;
-        let (a, b) = (&mut total.counters, tally.counters);
-        a.published += b.published;
-        a.confirmed += b.confirmed;
-        a.sides_revised += b.sides_revised;
-        a.retracted += b.retracted;
-        a.missed += b.missed;
+        total.add(&tally);
     }
     print_row("all", 0, &mut total);
     println!(
