@@ -143,7 +143,7 @@ fn analyze_json(
     py.detach(|| {
         let mut pipeline = Pipeline::new(&config);
         let read =
-            gait_io::stream_arrays(&samples.arrays(), axes.as_ref(), |s| pipeline.push(s.imu))?;
+            gait_io::stream_arrays(&samples.arrays(), axes.as_ref(), |s| pipeline.push_input(s))?;
         let mut analysis = pipeline.finish();
         analysis.read_from(&read);
         let file = analysis_file(&analysis, Path::new(""), &config);

@@ -235,7 +235,7 @@ fn main() -> anyhow::Result<()> {
     })?;
     let pipeline = time(cli.repeat, || {
         let mut p = Pipeline::new(&config);
-        gait_io::stream_input(&mcap, None, None, |s| p.push(s.imu))?;
+        gait_io::stream_input(&mcap, None, None, |s| p.push_input(s))?;
         p.finish();
         Ok(())
     })?;

@@ -203,12 +203,7 @@ pub fn analyze_file_with(
     }
     let mut i = 0u64;
     let each = |s: gait_io::InputSample| {
-        if i == 0
-            && let Some(ns) = s.stamp_ns
-        {
-            pipeline.align_hops(ns);
-        }
-        pipeline.push(s.imu);
+        pipeline.push_input(s);
         i += 1;
         if i.is_multiple_of(100_000) {
             bar.set_position(i);

@@ -108,20 +108,23 @@ impl Analysis {
 
 /// The pelvis's motion as the event detector and the estimator read it.
 pub fn motion(e: &Estimate) -> (MotionSample, PelvisSample) {
-    let yaw_rate = gait_events::yaw_rate(quat::to_array(&e.q), [e.gyr.x, e.gyr.y, e.gyr.z]);
+    let q = quat::to_array(&e.q);
+    let yaw_rate = gait_events::yaw_rate(q, [e.gyr.x, e.gyr.y, e.gyr.z]);
+    let a = [e.earth_acc.x, e.earth_acc.y, e.earth_acc.z];
     let (roll, pitch, yaw) = quat::euler_zyx(&e.q);
     (
         MotionSample {
             t_s: e.t_s,
             vertical_acc_mps2: e.earth_acc.z,
             yaw_rate_radps: yaw_rate,
+            horizontal_acc_mps2: gait_events::horizontal_in_sensor(q, a),
         },
         PelvisSample {
             t_s: e.t_s,
             vertical_acc_mps2: e.earth_acc.z,
             yaw_rate_radps: yaw_rate,
             angles_deg: [roll.to_degrees(), pitch.to_degrees(), yaw.to_degrees()],
-            up_in_sensor: gait_events::up_in_sensor(quat::to_array(&e.q)),
+            up_in_sensor: gait_events::up_in_sensor(q),
         },
     )
 }
@@ -166,10 +169,20 @@ impl Pipeline {
         self
     }
 
-    /// The detector's hops on the recording's clock, as the live node puts them
-    /// ([`EventDetector::align_hops`]): `t0_ns` is the stamp of the first sample.
-    pub fn align_hops(&mut self, t0_ns: u64) {
-        self.detector.align_hops(t0_ns);
+    /// A sample as [`gait_io::stream_input`] reads it: the first one also tells the detector the
+    /// recording's clock and whether the axes are the body's, as the live node learns them
+    /// from its first message.
+    pub fn push_input(&mut self, s: gait_io::InputSample) {
+        if self.analysis.samples == 0 {
+            // The detector's hops on the recording's clock (EventDetector::align_hops).
+            if let Some(ns) = s.stamp_ns {
+                self.detector.align_hops(ns);
+            }
+            if s.body_axes {
+                self.detector.use_body_axes();
+            }
+        }
+        self.push(s.imu);
     }
 
     pub fn push(&mut self, s: ImuSample) {

@@ -78,6 +78,11 @@ impl EarlyContacts {
         self.detector.align_hops(t0_ns);
     }
 
+    /// [`EventDetector::use_body_axes`] for the early detector.
+    pub fn use_body_axes(&mut self) {
+        self.detector.use_body_axes();
+    }
+
     /// One sample of the stream the final detector reads; appends the early contacts found.
     pub fn push(&mut self, s: MotionSample, out: &mut Vec<GaitEvent>) {
         let mut detections = std::mem::take(&mut self.detections);
@@ -155,6 +160,7 @@ impl EarlyContacts {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::detector::walking_sample;
 
     /// A steady synthetic walk (contacts where the vertical bounce rises fastest, the yaw
     /// rate's sign alternating with the feet): every early contact comes within a second, is
@@ -164,17 +170,13 @@ mod tests {
         let params = DetectorParams::default();
         let mut final_detector = EventDetector::new(params);
         let mut early = EarlyContacts::new(&params);
-        let (step, pi) = (0.55, std::f64::consts::PI);
+        let step = 0.55;
         let (mut finals, mut earlies, mut detections) = (Vec::new(), Vec::new(), Vec::new());
         let mut revisions = Vec::new();
         let mut latencies = Vec::new();
         for i in 0..3000 {
             let t = i as f64 / 100.0;
-            let s = MotionSample {
-                t_s: t,
-                vertical_acc_mps2: 1.5 * (2.0 * pi * t / step).sin(),
-                yaw_rate_radps: 20f64.to_radians() * (pi * t / step).cos(),
-            };
+            let s = walking_sample(t, step);
             let before = earlies.len();
             early.push(s, &mut earlies);
             for e in &earlies[before..] {

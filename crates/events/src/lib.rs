@@ -5,5 +5,5 @@ pub mod signal;
 
 pub use detector::{Detection, DetectorCounters, DetectorParams, EventDetector, MotionSample};
 pub use early::{EarlyContacts, EarlyCounters, Revision};
-pub use gait_model::quat::{up_in_sensor, yaw_rate};
+pub use gait_model::quat::{horizontal_in_sensor, up_in_sensor, yaw_rate};
 pub use gait_model::{EventKind, GaitEvent, Side, Turn};

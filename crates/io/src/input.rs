@@ -44,6 +44,9 @@ pub struct InputSample {
     /// A recording's stamp of the sample, Unix ns (what a live node sees); None for a CSV and
     /// with `fs`.
     pub stamp_ns: Option<u64>,
+    /// The sample is in the pelvis's body axes (x forward, y left, z up): `axes` were given,
+    /// or a recording's calibrator or import put it in them (frame `pelvis`).
+    pub body_axes: bool,
 }
 
 /// What [`stream_input`] read.
@@ -152,6 +155,7 @@ pub fn stream_input(
             acc: [f64; 3],
             gyr: [f64; 3],
             mag: Option<[f64; 3]>,
+            body_axes: bool,
         }
         let mut pending: Vec<Pending> = Vec::with_capacity(2 * WINDOW);
         let mut t0: Option<u64> = None;
@@ -178,6 +182,7 @@ pub fn stream_input(
                     stamp_ns: fs.is_none().then_some(m.stamp),
                     reference: None,
                     movement: true,
+                    body_axes: axes.is_some() || m.body_axes,
                 };
                 emit(sample, read);
             }
@@ -233,11 +238,16 @@ pub fn stream_input(
                 });
                 return Ok(());
             }
+            let body_axes = message
+                .header
+                .as_ref()
+                .is_some_and(|h| h.frame_id == "pelvis");
             pending.push(Pending {
                 stamp,
                 acc,
                 gyr,
                 mag,
+                body_axes,
             });
             if pending.len() >= 2 * WINDOW {
                 emit_sorted(&mut pending, WINDOW, &mut read);
@@ -293,6 +303,7 @@ pub fn stream_input(
             stamp_ns: None,
             reference: s.ref_q.filter(|_| axes.is_none()).map(quat::from_array),
             movement: s.movement.unwrap_or(true),
+            body_axes: axes.is_some(),
         };
         emit(sample, &mut read);
     }
@@ -426,6 +437,7 @@ pub fn stream_arrays(
             },
             reference: None,
             movement: true,
+            body_axes: axes.is_some(),
         });
     }
     units.decide()?;

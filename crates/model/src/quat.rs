@@ -101,6 +101,18 @@ pub fn up_in_sensor(q: [f64; 4]) -> [f64; 3] {
     ]
 }
 
+/// The earth-frame horizontal part of `earth` (x, y; z dropped) in the sensor's axes: R(q)ᵀ·(x, y, 0)
+/// (q = body → earth, w first). The trunk's sway in a frame that turns with the body.
+pub fn horizontal_in_sensor(q: [f64; 4], earth: [f64; 3]) -> [f64; 3] {
+    let [w, x, y, z] = q;
+    let (ex, ey) = (earth[0], earth[1]);
+    [
+        (1.0 - 2.0 * (y * y + z * z)) * ex + 2.0 * (x * y + w * z) * ey,
+        2.0 * (x * y - w * z) * ex + (1.0 - 2.0 * (x * x + z * z)) * ey,
+        2.0 * (x * z + w * y) * ex + 2.0 * (y * z - w * x) * ey,
+    ]
+}
+
 /// Angular velocity about the earth's vertical: z of q ⊗ ω ⊗ q* (q = body → earth, w first).
 /// The node and the offline pipeline both call this, so their inputs are the same to the bit.
 pub fn yaw_rate(q: [f64; 4], gyr: [f64; 3]) -> f64 {
@@ -144,5 +156,16 @@ mod tests {
         assert!((r - 0.4).abs() < 1e-12 && p.abs() < 1e-12 && y.abs() < 1e-12);
         let yaw = about_vertical(-1.0, &IDENTITY);
         assert!((euler_zyx(&yaw).2 + 1.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn horizontal_in_sensor_is_the_inverse_rotation_of_the_horizontal_part() {
+        let q = normalized(Quat::new(0.9, 0.2, -0.3, 0.25));
+        let earth = Vec3::new(1.5, -0.7, 9.0);
+        let expected = rotate_inverse(&q, &Vec3::new(earth.x, earth.y, 0.0));
+        let got = horizontal_in_sensor(to_array(&q), [earth.x, earth.y, earth.z]);
+        for k in 0..3 {
+            assert!((got[k] - expected[k]).abs() < 1e-12, "{got:?} {expected}");
+        }
     }
 }

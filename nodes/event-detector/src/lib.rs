@@ -2,7 +2,8 @@
 //! side), `events/early` (initial contacts within a second, provisional) and `turns`. The
 //! method is `gait_events::detector`'s, the early contacts `gait_events::early`'s.
 use gait_events::{
-    Detection, DetectorParams, EarlyContacts, EventDetector, GaitEvent, MotionSample, yaw_rate,
+    Detection, DetectorParams, EarlyContacts, EventDetector, GaitEvent, MotionSample,
+    horizontal_in_sensor, yaw_rate,
 };
 use gait_model::{EventKind, Side};
 use gait_runtime::{Counters, NodeOperator, Outbox, Wiring};
@@ -22,10 +23,14 @@ pub struct EventDetectorArgs {}
 pub fn motion_sample(m: &Orientation, t_s: f64) -> MotionSample {
     let q = m.orientation.unwrap_or_default();
     let w = m.angular_velocity_radps.unwrap_or_default();
+    let q = [q.w, q.x, q.y, q.z];
     MotionSample {
         t_s,
         vertical_acc_mps2: m.earth_acc_mps2.map_or(f64::NAN, |a| a.z),
-        yaw_rate_radps: yaw_rate([q.w, q.x, q.y, q.z], [w.x, w.y, w.z]),
+        yaw_rate_radps: yaw_rate(q, [w.x, w.y, w.z]),
+        horizontal_acc_mps2: m
+            .earth_acc_mps2
+            .map_or([f64::NAN; 3], |a| horizontal_in_sensor(q, [a.x, a.y, a.z])),
     }
 }
 
@@ -155,6 +160,11 @@ impl NodeOperator for EventDetectorNode {
                 // would have (and `gait analyze` does).
                 self.core.align_hops(ns);
                 self.early.align_hops(ns);
+                // The calibrator (or import) says whether the samples are in body axes.
+                if m.header.as_ref().is_some_and(|h| h.frame_id == "pelvis") {
+                    self.core.use_body_axes();
+                    self.early.use_body_axes();
+                }
                 *self.t0_ns.insert(ns)
             }
         };

@@ -420,6 +420,9 @@ fn a_tilted_sensor_without_axes_gives_the_same_walk() {
         dir.path(),
     );
     let tilted = analyze_json(&[&rotated_csv(dir.path()).to_string_lossy()], dir.path());
+    // Without axes the sides' direction is learned in the sensor's axes, so the same unit
+    // mounted otherwise must give the same sides as mounted as recorded.
+    let untilted = analyze_json(&[&repo().join(WALK_CSV).to_string_lossy()], dir.path());
     let (a, b) = (contacts(&reference), contacts(&tilted));
     assert_eq!(a.len(), b.len(), "{a:?}\n{b:?}");
     for (x, y) in a.iter().zip(&b) {
@@ -435,10 +438,18 @@ fn a_tilted_sensor_without_axes_gives_the_same_walk() {
             .collect()
     };
     assert_eq!(
-        sides(&reference),
+        sides(&untilted),
         sides(&tilted),
-        "left/right from the vertical, not the sensor axes"
+        "left/right from the vertical and the walk, not the sensor axes"
     );
+    // Learned from the walk, the sides are the body axes' but where the session has not yet
+    // learned its direction (the first two contacts of this 12-contact walk, measured).
+    let agree = sides(&reference)
+        .iter()
+        .zip(&sides(&tilted))
+        .filter(|(x, y)| x == y)
+        .count();
+    assert!(agree >= 10, "{agree} of 12 sides as with the axes");
 }
 
 /// The lab walk resampled to `fs` by linear interpolation.
@@ -903,9 +914,9 @@ fn no_contact_follows_another_by_less_than_a_step() {
 }
 
 /// A daily-activities trial (3.8 min, turns, an MS patient's shuffling) from a sensor worn turned
-/// 130° about the body's vertical and tilted 30°, analysed without `--axes`: the same contacts,
-/// sides and stride lengths as with the axes given (the vertical from gravity, forward from the
-/// walking; measured: equal to 1e-13). `gait analyze-eval --infer-axes` scores a whole folder that
+/// 130° about the body's vertical and tilted 30°, analysed without `--axes`: the same contacts
+/// and stride lengths as with the axes given (the vertical from gravity, forward from the
+/// walking; measured: equal to 1e-13), the same sides as without the axes as recorded. `gait analyze-eval --infer-axes` scores a whole folder that
 /// way.
 #[test]
 fn a_turned_and_tilted_sensor_in_daily_activities_gives_the_same_analysis() {
@@ -921,6 +932,7 @@ fn a_turned_and_tilted_sensor_in_daily_activities_gives_the_same_analysis() {
         mounting(130.0, 30.0),
     );
     let turned = analyze_json(&[&turned.to_string_lossy()], dir.path());
+    let as_recorded = analyze_json(&[&csv.to_string_lossy()], dir.path());
     let (a, b) = (contacts(&reference), contacts(&turned));
     assert!(a.len() > 100, "{} contacts", a.len());
     assert_eq!(a.len(), b.len(), "{a:?}\n{b:?}");
@@ -935,9 +947,20 @@ fn a_turned_and_tilted_sensor_in_daily_activities_gives_the_same_analysis() {
             .map(|e| e[key].clone())
             .collect()
     };
-    assert_eq!(
-        column(&reference, "events", "side"),
-        column(&turned, "events", "side")
+    // Without axes the sides' direction is learned in the sensor's axes: the same as the unit
+    // mounted as recorded, and the body axes' but where the session was still learning it or a
+    // contact's sway was weak (197 of 209 events, measured).
+    let sides = column(&turned, "events", "side");
+    assert_eq!(column(&as_recorded, "events", "side"), sides);
+    let agree = column(&reference, "events", "side")
+        .iter()
+        .zip(&sides)
+        .filter(|(x, y)| x == y)
+        .count();
+    assert!(
+        agree * 100 >= sides.len() * 90,
+        "{agree} of {} sides as with the axes",
+        sides.len()
     );
     let (la, lb) = (
         column(&reference, "strides", "length_m"),

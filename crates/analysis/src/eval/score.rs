@@ -17,6 +17,8 @@ pub struct Detection {
     pub error_s: Vec<f64>,
     pub side_correct: usize,
     pub side_checked: usize,
+    /// Each checked contact's side confidence and whether its side was the reference's.
+    pub side_confidence: Vec<(f64, bool)>,
 }
 
 impl Detection {
@@ -43,6 +45,28 @@ impl Detection {
         self.error_s.extend(&o.error_s);
         self.side_correct += o.side_correct;
         self.side_checked += o.side_checked;
+        self.side_confidence.extend(&o.side_confidence);
+    }
+
+    /// How often a side was right at each level of its confidence: (from, to, contacts, right).
+    pub fn side_calibration(&self) -> Vec<(f64, f64, usize, usize)> {
+        [
+            (0.0, 0.7),
+            (0.7, 0.8),
+            (0.8, 0.9),
+            (0.9, 0.95),
+            (0.95, 1.01),
+        ]
+        .into_iter()
+        .map(|(from, to)| {
+            let level = self
+                .side_confidence
+                .iter()
+                .filter(|(c, _)| *c >= from && *c < to);
+            let right = level.clone().filter(|(_, ok)| *ok).count();
+            (from, to, level.count(), right)
+        })
+        .collect()
     }
 }
 
@@ -243,7 +267,7 @@ pub(super) fn score_contacts(
             Some((first, times.max_by(f64::total_cmp)?))
         })
         .collect();
-    let ours: Vec<(f64, Side)> = a
+    let ours: Vec<(f64, Side, f64)> = a
         .events
         .iter()
         .filter(|e| e.kind == kind && reported.contains(&e.bout))
@@ -252,7 +276,7 @@ pub(super) fn score_contacts(
                 .iter()
                 .any(|&(first, last)| e.t_s >= first - 0.5 && e.t_s <= last + 0.5)
         })
-        .map(|e| (e.t_s, e.side))
+        .map(|e| (e.t_s, e.side, e.side_confidence))
         .collect();
     let times: Vec<f64> = ours.iter().map(|o| o.0).collect();
     let reference: Vec<&Contact> = reference.iter().filter(|c| c.t_s.is_some()).collect();
@@ -274,6 +298,7 @@ pub(super) fn score_contacts(
             if o == r {
                 d.side_correct += 1;
             }
+            d.side_confidence.push((ours[i].2, o == r));
         }
     }
     d

@@ -110,6 +110,24 @@ pub fn format_table(results: &[TrialScore]) -> String {
                 &all.in_bout_stride_length_m
             )
         );
+        let levels: Vec<String> = all
+            .initial_contacts
+            .side_calibration()
+            .into_iter()
+            .filter(|l| l.2 > 0)
+            .map(|(from, to, n, right)| {
+                format!(
+                    "{from:.2}–{:.2}: {n} ({:.0} % right)",
+                    to.min(1.0),
+                    100.0 * right as f64 / n as f64
+                )
+            })
+            .collect();
+        let _ = writeln!(
+            s,
+            "  {system}: initial contacts by side confidence: {}",
+            levels.join(", ")
+        );
         let _ = writeln!(
             s,
             "  {system}: reference strides without a stride of ours: {} of {}, mean speed {} m/s (those we found: {} m/s); our bout speed against the reference's mean over only the strides we found: MAE {} m/s (bias {}): the rest of the bout speed error is the strides we miss",

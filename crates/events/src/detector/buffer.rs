@@ -1,15 +1,22 @@
-//! The detector's window of samples: time, vertical acceleration and yaw rate in three
-//! contiguous arrays (the analysis reads slices of them, never a copy), trimmed at the front.
+//! The detector's window of samples: time, vertical acceleration, yaw rate and the horizontal
+//! velocity of the trunk's sway in contiguous arrays (the analysis reads slices of them, never
+//! a copy), trimmed at the front.
 
 #[derive(Debug, Default)]
 pub(super) struct Window {
     t: Vec<f64>,
     av: Vec<f64>,
     yaw: Vec<f64>,
+    /// The horizontal acceleration in the sensor's axes integrated (with a leak) from the
+    /// window's first sample: the sway's velocity.
+    sway: [Vec<f64>; 3],
     /// Index of the first sample still in the window (those before it are dropped lazily).
     start: usize,
     /// Absolute index (since the detector started) of element 0 of the arrays.
     base: usize,
+    last_horizontal: [f64; 3],
+    /// The last interval and its leak factor.
+    leak: (f64, f64),
 }
 
 impl Window {
@@ -17,7 +24,25 @@ impl Window {
         self.t.len() - self.start
     }
 
-    pub fn push(&mut self, t: f64, av: f64, yaw: f64) {
+    /// One sample; the sway velocity leaks with time constant `leak_s`.
+    pub fn push(&mut self, t: f64, av: f64, yaw: f64, horizontal: [f64; 3], leak_s: f64) {
+        // Trapezoids over the interval from the previous sample (none before the first); the
+        // leak's factor is computed again only when the interval changes.
+        let last = self.t.len().checked_sub(1);
+        let dt = last.map_or(0.0, |i| t - self.t[i]);
+        if dt != self.leak.0 {
+            self.leak = (dt, (-dt / leak_s).exp());
+        }
+        for (k, v) in self.sway.iter_mut().enumerate() {
+            let next = match last {
+                Some(i) => {
+                    v[i] * self.leak.1 + 0.5 * (self.last_horizontal[k] + horizontal[k]) * dt
+                }
+                None => 0.0,
+            };
+            v.push(next);
+        }
+        self.last_horizontal = horizontal;
         self.t.push(t);
         self.av.push(av);
         self.yaw.push(yaw);
@@ -33,6 +58,9 @@ impl Window {
         self.t.clear();
         self.av.clear();
         self.yaw.clear();
+        for v in &mut self.sway {
+            v.clear();
+        }
         self.start = 0;
     }
 
@@ -41,16 +69,17 @@ impl Window {
         self.t.get(self.start).copied()
     }
 
-    pub fn last(&self) -> Option<(f64, f64, f64)> {
+    pub fn last(&self) -> Option<(f64, f64, f64, [f64; 3])> {
         let i = self.t.len().checked_sub(1).filter(|&i| i >= self.start)?;
-        Some((self.t[i], self.av[i], self.yaw[i]))
+        Some((self.t[i], self.av[i], self.yaw[i], self.last_horizontal))
     }
 
     /// Drops the samples before `t_s`; memory is given back in amortised O(1).
     pub fn drop_before(&mut self, t_s: f64) {
         self.start += self.t[self.start..].partition_point(|&x| x < t_s);
         if self.start > 4096 && self.start * 2 > self.t.len() {
-            for v in [&mut self.t, &mut self.av, &mut self.yaw] {
+            let [sx, sy, sz] = &mut self.sway;
+            for v in [&mut self.t, &mut self.av, &mut self.yaw, sx, sy, sz] {
                 v.drain(..self.start);
             }
             self.base += self.start;
@@ -68,6 +97,11 @@ impl Window {
 
     pub fn yaw(&self) -> &[f64] {
         &self.yaw[self.start..]
+    }
+
+    /// Component `k` of the integrated horizontal acceleration.
+    pub fn sway(&self, k: usize) -> &[f64] {
+        &self.sway[k][self.start..]
     }
 
     /// The median interval of the first samples.

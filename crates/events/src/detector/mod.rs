@@ -2,11 +2,14 @@
 //! pelvis's earth-frame vertical acceleration and yaw rate (McCamley et al. 2012, with its
 //! parameters in seconds and scaled to the cadence as Caramia et al. 2019 propose). Sans-IO and
 //! streaming: each 0.5 s of the stream is decided once 2 s of samples after it exist; a contact
-//! is then held until the two after it have voted on its side. Walking = activity and step
+//! is then held until the one after it has voted on its side. Walking = activity and step
 //! periodicity of the 0.5–3 Hz band over a 3-s frame ([`gate`]); a contact = the onset (steepest
 //! rise) of each acceleration peak smoothed at 10 % of the step period; a final contact = the
-//! steepest descent between two contacts; the side = the band-passed yaw rate's sign against the
-//! same band a step before and after, voted over the alternation of the feet ([`sides`]).
+//! steepest descent between two contacts; the side = where the trunk's sway velocity points at
+//! the contact (towards the foot that lands), against the same band a step before and after,
+//! its direction the body's right when the axes are known, else learned over the session from
+//! the band-passed yaw rate's sign (McCamley's rule); voted over the alternation of the feet
+//! ([`sides`]).
 //! Why each parameter is what it is, and the figures: `docs/gait-analysis.md`.
 mod buffer;
 mod gate;
@@ -17,6 +20,7 @@ mod turns;
 use std::collections::VecDeque;
 
 use gait_model::{GaitEvent, Side, Turn};
+use sides::SideCues;
 
 use crate::signal::{self, Kernels};
 use buffer::Window;
@@ -30,6 +34,10 @@ pub struct MotionSample {
     pub vertical_acc_mps2: f64,
     /// Angular velocity about the earth's vertical, rad/s (positive = turning left).
     pub yaw_rate_radps: f64,
+    /// The earth-frame horizontal acceleration in the sensor's axes (body axes when the
+    /// mounting is known), m/s² ([`gait_model::quat::horizontal_in_sensor`]): the trunk's sway,
+    /// in a frame that turns with the body.
+    pub horizontal_acc_mps2: [f64; 3],
 }
 
 /// The side a yaw-rate band value says (McCamley's sign: right when > 0).
@@ -80,12 +88,16 @@ pub struct DetectorParams {
     /// Samples lost in a gap up to this long (a radio drop-out) are filled by linear
     /// interpolation, since the windows count samples; a longer gap ends the stream's segment.
     pub max_gap_s: f64,
-    /// Band-pass of the yaw rate for the side: Gaussian σ of the smoothing and of the trend.
+    /// Band-pass of the yaw rate and of the sway velocity for the side: Gaussian σ of the
+    /// smoothing and of the trend.
     pub side_smoothing_s: f64,
     pub side_trend_s: f64,
-    /// The side of a contact is voted on by its own yaw-rate evidence and that of this many
+    /// The sway velocity is the horizontal acceleration integrated with this leak (time
+    /// constant): drift gone, the stride's sway kept.
+    pub sway_leak_s: f64,
+    /// The side of a contact is voted on by its own sway evidence and that of this many
     /// contacts before and after it (those of the other parity counting for the other side):
-    /// feet alternate, so one contact's disturbed yaw rate is outvoted. 0: each contact alone.
+    /// feet alternate, so one contact's disturbed sway is outvoted. 0: each contact alone.
     pub side_vote_contacts: usize,
     /// Contacts further apart than this many step periods are not voted across: a contact may
     /// have been missed between them, and the alternation would then carry the wrong parity.
@@ -120,7 +132,8 @@ impl Default for DetectorParams {
             max_gap_s: 1.0,
             side_smoothing_s: 0.1,
             side_trend_s: 1.0,
-            side_vote_contacts: 2,
+            sway_leak_s: 1.0,
+            side_vote_contacts: 1,
             side_chain_steps: 1.5,
             turn_smoothing_s: 0.3,
             turn_min_peak_dps: 15.0,
@@ -144,8 +157,8 @@ struct LastContact {
 struct HeldContact {
     ic: GaitEvent,
     fc: Option<GaitEvent>,
-    /// The contact's own evidence: the band-passed yaw rate, > 0 for right.
-    yaw_band: f64,
+    /// The contact's own evidence: the band-passed sway velocity in the sensor's axes.
+    sway: [f64; 3],
     released: bool,
 }
 
@@ -202,6 +215,7 @@ pub struct EventDetector {
     /// Contacts after a held one that vote on its side (`side_vote_contacts`; 0 for the early
     /// contacts of [`crate::early`], whose vote looks only back).
     vote_ahead: usize,
+    sides: SideCues,
     pub counters: DetectorCounters,
 }
 
@@ -240,6 +254,7 @@ impl EventDetector {
             grid_phase_s: 0.0,
             t0_ns: None,
             vote_ahead: p.side_vote_contacts,
+            sides: SideCues::default(),
             counters: DetectorCounters::default(),
         }
     }
@@ -288,6 +303,14 @@ impl EventDetector {
         self
     }
 
+    /// The input is in body axes (x forward, y left, z up): the sway towards the right foot
+    /// is then along −y, known rather than learned. Before the first sample only.
+    pub fn use_body_axes(&mut self) {
+        if self.t0.is_none() {
+            self.sides.use_body_axes();
+        }
+    }
+
     pub fn params(&self) -> &DetectorParams {
         &self.p
     }
@@ -301,8 +324,11 @@ impl EventDetector {
     /// [`push`](Self::push) appending to `out`: no allocation per sample.
     pub fn push_into(&mut self, s: MotionSample, out: &mut Vec<Detection>) {
         let last = self.window.last();
-        if !(s.t_s.is_finite() && s.vertical_acc_mps2.is_finite() && s.yaw_rate_radps.is_finite())
-            || last.is_some_and(|(t, _, _)| s.t_s <= t)
+        if !(s.t_s.is_finite()
+            && s.vertical_acc_mps2.is_finite()
+            && s.yaw_rate_radps.is_finite()
+            && s.horizontal_acc_mps2.iter().all(|v| v.is_finite()))
+            || last.is_some_and(|(t, ..)| s.t_s <= t)
         {
             self.counters.skipped_non_finite += 1;
             return;
@@ -314,7 +340,7 @@ impl EventDetector {
         }
         // A long gap is cut also before the rate is known: otherwise the hops over it (a time
         // stamp years ahead) would take minutes.
-        if let Some((lt, lav, lyaw)) = last {
+        if let Some((lt, lav, lyaw, lh)) = last {
             let gap = s.t_s - lt;
             let missing = self.fs.map_or(0, |fs| (gap * fs).round() as u64);
             if gap > self.p.max_gap_s {
@@ -333,15 +359,22 @@ impl EventDetector {
                 for k in 1..missing {
                     let w = k as f64 / missing as f64;
                     let lerp = |a: f64, b: f64| a + w * (b - a);
+                    let h = s.horizontal_acc_mps2;
                     self.add(
                         lerp(lt, s.t_s),
                         lerp(lav, s.vertical_acc_mps2),
                         lerp(lyaw, s.yaw_rate_radps),
+                        [lerp(lh[0], h[0]), lerp(lh[1], h[1]), lerp(lh[2], h[2])],
                     );
                 }
             }
         }
-        self.add(s.t_s, s.vertical_acc_mps2, s.yaw_rate_radps);
+        self.add(
+            s.t_s,
+            s.vertical_acc_mps2,
+            s.yaw_rate_radps,
+            s.horizontal_acc_mps2,
+        );
         if self.fs.is_none() {
             if self.window.len() < 16 {
                 return;
@@ -363,7 +396,7 @@ impl EventDetector {
     }
 
     fn finish_into(&mut self, out: &mut Vec<Detection>) {
-        let Some((last, _, _)) = self.window.last() else {
+        let Some((last, ..)) = self.window.last() else {
             self.release(true, self.next_s, out);
             return;
         };
@@ -411,8 +444,8 @@ impl EventDetector {
     }
 
     /// One sample into the window and the gate (which starts once the rate is known).
-    fn add(&mut self, t: f64, av: f64, yaw: f64) {
-        self.window.push(t, av, yaw);
+    fn add(&mut self, t: f64, av: f64, yaw: f64, horizontal: [f64; 3]) {
+        self.window.push(t, av, yaw, horizontal, self.p.sway_leak_s);
         if self.fs.is_some() {
             self.scratch.gate.push(t, av, yaw);
         }
@@ -569,19 +602,34 @@ impl EventDetector {
             }
             // The pelvis's yaw oscillation reverses each step: against the same band one step
             // before and after, what is left of a turn (slower than a stride) cancels.
-            let mut band = side_at(j);
-            let (mut sum, mut count) = (0.0, 0usize);
-            for k in [j.checked_sub(step), Some(j + step)].into_iter().flatten() {
-                if k < yaw.len() {
-                    sum += side_at(k);
-                    count += 1;
-                }
-            }
-            if count > 0 {
-                band -= sum / count as f64;
-            }
-            self.initial_contact(t[j], band, step_period_s, now, out);
+            let band = against_neighbours(yaw, j, step, side_at);
+            // The trunk sways over the foot that lands: its velocity at the contact points to
+            // that foot (the same band, and against the steps before and after).
+            let sway = [0, 1, 2].map(|k| {
+                let v = window.sway(k);
+                against_neighbours(v, j, step, |i| {
+                    signal::smooth_at(v, &side_kernel, i) - signal::smooth_at(v, &side_trend, i)
+                })
+            });
+            self.initial_contact(t[j], band, sway, step_period_s, now, out);
         }
+    }
+}
+
+/// `band(j)` less the mean of `band` one step before and after `j` (those within `x`).
+fn against_neighbours(x: &[f64], j: usize, step: usize, band: impl Fn(usize) -> f64) -> f64 {
+    let (mut sum, mut count) = (0.0, 0usize);
+    for k in [j.checked_sub(step), Some(j + step)].into_iter().flatten() {
+        if k < x.len() {
+            sum += band(k);
+            count += 1;
+        }
+    }
+    let own = band(j);
+    if count > 0 {
+        own - sum / count as f64
+    } else {
+        own
     }
 }
 
@@ -595,6 +643,21 @@ impl gait_model::Operator for EventDetector {
 
     fn finish(&mut self, out: &mut Vec<Detection>) {
         self.finish_into(out);
+    }
+}
+
+/// A synthetic walk at `step` s per step, in body axes: a vertical bounce (contacts where it
+/// rises fastest, t = k·step), the pelvis's yaw oscillation at the stride period (+20 °/s at
+/// right contacts, k even, −20 °/s at left ones) and the trunk's sway (0.1 m/s towards the
+/// foot that lands, right = −y).
+#[cfg(test)]
+pub(crate) fn walking_sample(t: f64, step: f64) -> MotionSample {
+    let pi = std::f64::consts::PI;
+    MotionSample {
+        t_s: t,
+        vertical_acc_mps2: 1.5 * (2.0 * pi * t / step).sin(),
+        yaw_rate_radps: 20f64.to_radians() * (pi * t / step).cos(),
+        horizontal_acc_mps2: [0.0, 0.1 * pi / step * (pi * t / step).sin(), 0.0],
     }
 }
 

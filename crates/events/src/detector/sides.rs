@@ -1,6 +1,7 @@
-//! Sides by the alternation of the feet: each contact's own evidence (its band-passed yaw
-//! rate) is one vote among its neighbours', those of the other parity counting for the other
-//! side, each weighted by its size; a pause that may hide a missed contact breaks the chain.
+//! Sides by the alternation of the feet: each contact's own evidence (the trunk's sway towards
+//! the foot that lands, [`SideCues`]) is one vote among its neighbours', those of the other
+//! parity counting for the other side, each weighted by its size; a pause that may hide a
+//! missed contact breaks the chain.
 use gait_model::{EventKind, GaitEvent, Side};
 
 use super::{Detection, EventDetector, HeldContact, LastContact, side_of};
@@ -10,6 +11,7 @@ impl EventDetector {
         &mut self,
         t_s: f64,
         yaw_band: f64,
+        sway: [f64; 3],
         step_period_s: f64,
         now: f64,
         out: &mut Vec<Detection>,
@@ -52,11 +54,12 @@ impl EventDetector {
         self.event_index += 1;
         self.counters.initial_contacts += 1;
         self.last_ic = Some(LastContact { t_s, step_period_s });
+        self.sides.learn(yaw_band, sway);
         self.chain.push_back(HeldContact {
             ic: GaitEvent {
                 t_s,
                 kind: EventKind::InitialContact,
-                side: side_of(yaw_band),
+                side: side_of(self.sides.evidence(sway)),
                 bout: self.bout,
                 index: self.event_index,
                 step_period_s,
@@ -64,7 +67,7 @@ impl EventDetector {
                 side_confidence: 0.0,
             },
             fc,
-            yaw_band,
+            sway,
             released: false,
         });
         self.release(false, now, out);
@@ -86,7 +89,8 @@ impl EventDetector {
             // each with the weight of its evidence.
             let (vote, weight) = (i.saturating_sub(k)..(i + ahead + 1).min(n))
                 .map(|j| {
-                    let b = self.chain[j].yaw_band;
+                    let h = &self.chain[j];
+                    let b = self.sides.evidence(h.sway);
                     if (i + j) % 2 == 0 { b } else { -b }
                 })
                 .fold((0.0, 0.0), |(v, w), b| (v + b, w + b.abs()));
@@ -96,7 +100,7 @@ impl EventDetector {
             let confidence = if side == Side::Unknown {
                 0.0
             } else {
-                0.5 + 0.5 * vote.abs() / weight
+                self.sides.confidence(0.5 + 0.5 * vote.abs() / weight)
             };
             if side != h.ic.side {
                 self.counters.sides_outvoted += 1;
@@ -127,4 +131,96 @@ impl EventDetector {
             self.chain.pop_front();
         }
     }
+}
+
+/// The share of people whose pelvis yaws McCamley's way (right contact: yaw band > 0): 16 of
+/// 19 healthy adults in the independent check of issue 22 (in the other three the yaw rule
+/// gave 0–39 % of sides right). A prior, not fitted here.
+pub(super) const YAW_SIGN_HOLDS: f64 = 0.85;
+/// The prior that `--axes` (or a recording's body frame) says the mounting right.
+const AXES_RIGHT: f64 = 0.95;
+
+/// The side of a contact from the trunk's sway: its velocity at the contact points to the foot
+/// that lands (the centre of mass moves over the new stance foot), along a direction fixed to
+/// the body. With body axes that direction is the body's right; otherwise it is learned over
+/// the session as the sway that comes with McCamley's yaw-rate sign, so the yaw rate decides
+/// only the one sign of the whole session, the sway each contact. The confidence says how sure
+/// that sign is: learned from the yaw rate it is as sure as the yaw rule is across people; from
+/// the axes it is surer when the yaw rate agrees, and less when this person's does not.
+#[derive(Debug, Clone, Copy, Default)]
+pub(super) struct SideCues {
+    /// Which way the sway velocity points when the right foot lands, in the sensor's axes.
+    sway_right: [f64; 3],
+    body_axes: bool,
+    /// Contacts with both cues, and those whose yaw-rate sign says the sway's side.
+    contacts: f64,
+    yaw_agrees: f64,
+}
+
+impl SideCues {
+    /// The input is in body axes (x forward, y left, z up): right is −y.
+    pub fn use_body_axes(&mut self) {
+        self.body_axes = true;
+        self.sway_right = [0.0, -1.0, 0.0];
+    }
+
+    /// The sway towards the right foot: > 0 for right (0 until a direction is known).
+    pub fn evidence(&self, sway: [f64; 3]) -> f64 {
+        let n = norm(self.sway_right);
+        if n > 0.0 {
+            (0..3).map(|k| sway[k] * self.sway_right[k]).sum::<f64>() / n
+        } else {
+            0.0
+        }
+    }
+
+    /// A contact found: its cues join the session's.
+    pub fn learn(&mut self, yaw_band: f64, sway: [f64; 3]) {
+        if !self.body_axes {
+            let sign = yaw_band.signum();
+            for (w, v) in self.sway_right.iter_mut().zip(sway) {
+                *w += sign * v;
+            }
+        }
+        let along = self.evidence(sway);
+        if along != 0.0 && yaw_band != 0.0 {
+            self.contacts += 1.0;
+            if along.signum() == yaw_band.signum() {
+                self.yaw_agrees += 1.0;
+            }
+        }
+    }
+
+    /// The probability that the session's sign (which way is right) is right.
+    fn sign_right(&self) -> f64 {
+        // How surely the contacts so far say that the yaw rate agrees with the sway (a
+        // logistic approximation of the normal's tail).
+        let n = self.contacts;
+        let z = if n > 0.0 {
+            (2.0 * self.yaw_agrees - n) / n.sqrt()
+        } else {
+            0.0
+        };
+        let agrees = 1.0 / (1.0 + (-1.7 * z).exp());
+        if self.body_axes {
+            // Bayes over "the axes are right" and "the yaw rule holds for this person".
+            let (a, y) = (AXES_RIGHT, YAW_SIGN_HOLDS);
+            let if_agree = a * y / (a * y + (1.0 - a) * (1.0 - y));
+            let if_not = a * (1.0 - y) / (a * (1.0 - y) + (1.0 - a) * y);
+            agrees * if_agree + (1.0 - agrees) * if_not
+        } else {
+            YAW_SIGN_HOLDS * agrees + (1.0 - YAW_SIGN_HOLDS) * (1.0 - agrees)
+        }
+    }
+
+    /// A contact's confidence from its vote's share (`local`: the probability that it is the
+    /// foot the session's sign calls right) and the session's sign.
+    pub fn confidence(&self, local: f64) -> f64 {
+        let sign = self.sign_right();
+        local * sign + (1.0 - local) * (1.0 - sign)
+    }
+}
+
+fn norm(v: [f64; 3]) -> f64 {
+    (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt()
 }

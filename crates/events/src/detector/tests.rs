@@ -1,36 +1,22 @@
 use super::*;
 use gait_model::EventKind;
 
-/// Sides of the initial contacts of a synthetic walk: a vertical bounce at the step period
-/// (contacts where it rises fastest, t = k·T) and the pelvis's yaw oscillation at the stride
-/// period, +20 °/s at right contacts and −20 °/s at left ones, with a 170° turn on top.
+/// Sides of the initial contacts of a synthetic walk ([`walking_sample`]) with a 170° turn on
+/// top of its yaw rate.
 fn sides_of_a_turning_walk() -> Vec<(f64, Side)> {
     turning_walk(|_| false).0
 }
 
 /// The turning walk at 100 Hz without the samples `lost` says, and the detector's counters.
 fn turning_walk(lost: impl Fn(usize) -> bool) -> (Vec<(f64, Side)>, DetectorCounters) {
-    turning_walk_with(DetectorParams::default(), lost, |_| 0.0)
-}
-
-/// The turning walk with `params`, and `jolt(t)` (rad/s) added to its yaw rate.
-fn turning_walk_with(
-    params: DetectorParams,
-    lost: impl Fn(usize) -> bool,
-    jolt: impl Fn(f64) -> f64,
-) -> (Vec<(f64, Side)>, DetectorCounters) {
-    let step = 0.55;
-    let pi = std::f64::consts::PI;
-    let mut core = EventDetector::new(params);
+    let mut core = EventDetector::new(DetectorParams::default());
     let mut out = Vec::new();
     for i in (0..3000).filter(|&i| !lost(i)) {
         let t = i as f64 / 100.0;
         let turn = 90f64.to_radians() * (-(t - 15.0).powi(2) / (2.0 * 0.75f64.powi(2))).exp();
-        out.extend(core.push(MotionSample {
-            t_s: t,
-            vertical_acc_mps2: 1.5 * (2.0 * pi * t / step).sin(),
-            yaw_rate_radps: 20f64.to_radians() * (pi * t / step).cos() + turn + jolt(t),
-        }));
+        let mut s = walking_sample(t, 0.55);
+        s.yaw_rate_radps += turn;
+        out.extend(core.push(s));
     }
     out.extend(core.finish());
     let contacts = out
@@ -89,98 +75,123 @@ fn sides_alternate_through_a_turn() {
     }
 }
 
+/// The initial contacts a chain of contacts 0.55 s apart gets, each given (t, sway evidence
+/// towards the right foot, yaw band): a detector in body axes, or one that learns the sway's
+/// direction from the yaw rate.
+fn chain(body_axes: bool, p: DetectorParams, contacts: &[(f64, f64, f64)]) -> Vec<GaitEvent> {
+    let mut core = EventDetector::new(p);
+    if body_axes {
+        core.use_body_axes();
+    }
+    let mut out = Vec::new();
+    for &(t, sway, yaw) in contacts {
+        // Right is −y in body axes.
+        core.initial_contact(t, yaw, [0.0, -sway, 0.0], 0.55, t, &mut out);
+    }
+    out.extend(core.finish());
+    out.iter()
+        .filter_map(|d| match d {
+            Detection::Event(e) if e.kind == EventKind::InitialContact => Some(*e),
+            _ => None,
+        })
+        .collect()
+}
+
+/// Alternating contacts (right first), every evidence ±1 but the third one's, whose sway is
+/// weak and wrong (−0.5); the yaw rate `yaw_sign` times the sway.
+fn disturbed_walk(n: usize, yaw_sign: f64) -> Vec<(f64, f64, f64)> {
+    (0..n)
+        .map(|i| {
+            let sway = match (i, i % 2 == 0) {
+                (2, _) => -0.5,
+                (_, true) => 1.0,
+                (_, false) => -1.0,
+            };
+            (1.0 + 0.55 * i as f64, sway, yaw_sign * sway)
+        })
+        .collect()
+}
+
 #[test]
-fn a_contact_with_a_disturbed_yaw_rate_is_outvoted_by_its_neighbours() {
-    // A jolt of the pelvis against its sway at the contact of step 20 (t = 11 s, a right one).
-    let jolt = |t: f64| -60f64.to_radians() * (-(t - 11.0).powi(2) / (2.0 * 0.08f64.powi(2))).exp();
-    let side_at = |contacts: &[(f64, Side)], at: f64| {
-        contacts
-            .iter()
-            .find(|(t, _)| (t - at).abs() < 0.1)
-            .map(|c| c.1)
-    };
+fn a_contact_with_a_disturbed_sway_is_outvoted_by_its_neighbours() {
     let alone = DetectorParams {
         side_vote_contacts: 0,
         ..DetectorParams::default()
     };
-    let (own, counters) = turning_walk_with(alone, |_| false, jolt);
+    let own = chain(true, alone, &disturbed_walk(9, 1.0));
     assert_eq!(
-        side_at(&own, 11.0),
-        Some(Side::Left),
-        "the jolt must fool the contact alone"
+        own[2].side,
+        Side::Left,
+        "the disturbance must fool the contact alone"
     );
-    assert_eq!(counters.sides_outvoted, 0);
-    let (voted, counters) = turning_walk_with(DetectorParams::default(), |_| false, jolt);
-    assert_eq!(side_at(&voted, 11.0), Some(Side::Right), "{voted:?}");
-    assert_eq!(counters.sides_outvoted, 1);
-    // Every contact is still published once, in time order.
+    let voted = chain(true, DetectorParams::default(), &disturbed_walk(9, 1.0));
+    assert_eq!(voted[2].side, Side::Right, "{voted:?}");
     assert_eq!(voted.len(), own.len());
-    assert!(voted.windows(2).all(|w| w[0].0 < w[1].0));
+    for (i, e) in voted.iter().enumerate() {
+        let expected = if i % 2 == 0 { Side::Right } else { Side::Left };
+        assert_eq!(e.side, expected, "{i}");
+    }
 }
 
 #[test]
 fn no_vote_across_a_pause_that_may_hide_a_missed_contact() {
-    let p = DetectorParams::default();
-    let mut core = EventDetector::new(p);
-    let mut out = Vec::new();
     // Contacts 0.55 s apart, then one 1.2 s later (more than 1.5 step periods): the last one
-    // stands on its own evidence though the two before it would outvote it.
-    for (t, band) in [
-        (1.0, 1.0),
-        (1.55, -1.0),
-        (2.1, 1.0),
-        (2.65, -1.0),
-        (3.85, -0.1),
-    ] {
-        core.initial_contact(t, band, 0.55, t, &mut out);
-    }
-    out.extend(core.finish());
-    let sides: Vec<Side> = out
+    // stands on its own evidence though the one before it would outvote it.
+    let contacts = [
+        (1.0, 1.0, 1.0),
+        (1.55, -1.0, -1.0),
+        (2.1, 1.0, 1.0),
+        (2.65, -1.0, -1.0),
+        (3.85, -0.1, -0.1),
+    ];
+    let sides: Vec<Side> = chain(true, DetectorParams::default(), &contacts)
         .iter()
-        .filter_map(|d| match d {
-            Detection::Event(e) if e.kind == EventKind::InitialContact => Some(e.side),
-            _ => None,
-        })
+        .map(|e| e.side)
         .collect();
     use Side::*;
     assert_eq!(sides, [Right, Left, Right, Left, Left]);
 }
 
 #[test]
-fn side_confidence_is_the_share_of_the_vote() {
-    let mut core = EventDetector::new(DetectorParams::default());
-    let mut out = Vec::new();
-    // Alternating contacts 0.55 s apart; the third one's own evidence is weak and wrong.
-    for i in 0..9 {
-        let t = 1.0 + 0.55 * i as f64;
-        let right = i % 2 == 0;
-        let band = match (i, right) {
-            (2, _) => -0.5,
-            (_, true) => 1.0,
-            (_, false) => -1.0,
-        };
-        core.initial_contact(t, band, 0.55, t, &mut out);
-    }
-    out.extend(core.finish());
-    let ics: Vec<GaitEvent> = out
-        .iter()
-        .filter_map(|d| match d {
-            Detection::Event(e) if e.kind == EventKind::InitialContact => Some(*e),
-            _ => None,
-        })
-        .collect();
-    assert_eq!(ics.len(), 9);
-    assert_eq!(ics[2].side, Side::Right, "outvoted");
-    // Its vote: 4 of the 4.5 weight less its own 0.5 against → 0.5 + 0.5 · 3.5 / 4.5.
-    assert!((ics[2].side_confidence - (0.5 + 0.5 * 3.5 / 4.5)).abs() < 1e-12);
+fn side_confidence_is_the_share_of_the_vote_and_the_sureness_of_the_sign() {
+    let ics = chain(true, DetectorParams::default(), &disturbed_walk(20, 1.0));
+    assert_eq!(ics.len(), 20);
     for (i, e) in ics.iter().enumerate() {
         assert!((0.5..=1.0).contains(&e.side_confidence), "{i}: {e:?}");
-        // Those that hear the disturbed contact (two either side) are less sure; the rest
-        // are unanimous.
-        if i <= 4 {
-            assert!(e.side_confidence < 1.0, "{i}: {e:?}");
-        } else {
-            assert_eq!(e.side_confidence, 1.0, "{i}");
-        }
+    }
+    // The outvoted contact and those that hear it are less sure than the unanimous ones…
+    assert!(ics[2].side_confidence < 0.8, "{:?}", ics[2]);
+    assert!(ics[1].side_confidence < ics[5].side_confidence);
+    // …which, the axes known and the yaw rate agreeing, become sure as the walk goes on.
+    assert!(ics[19].side_confidence > 0.98, "{:?}", ics[19]);
+    assert!(ics[19].side_confidence > ics[5].side_confidence);
+}
+
+#[test]
+fn a_sign_only_the_yaw_rate_gives_is_never_surer_than_the_yaw_rule() {
+    // Without body axes the session's sign comes from the yaw rate: sides as before, but a
+    // person whose pelvis yaws the other way would be reversed, so no contact is surer than
+    // the share of people for whom the yaw rule holds.
+    let ics = chain(false, DetectorParams::default(), &disturbed_walk(20, 1.0));
+    for (i, e) in ics.iter().enumerate() {
+        let expected = if i % 2 == 0 { Side::Right } else { Side::Left };
+        assert_eq!(e.side, expected, "{i}");
+        assert!(
+            e.side_confidence <= super::sides::YAW_SIGN_HOLDS,
+            "{i}: {e:?}"
+        );
+    }
+    assert!(ics[19].side_confidence > 0.8, "{:?}", ics[19]);
+}
+
+#[test]
+fn a_person_whose_yaw_rate_disagrees_with_the_axes_shows_as_unsure() {
+    // Body axes, but this person's yaw rate says the other side at every contact (an atypical
+    // pelvis rotation, or axes given wrong): the sides follow the sway, and none is sure.
+    let ics = chain(true, DetectorParams::default(), &disturbed_walk(20, -1.0));
+    for (i, e) in ics.iter().enumerate() {
+        let expected = if i % 2 == 0 { Side::Right } else { Side::Left };
+        assert_eq!(e.side, expected, "{i}");
+        assert!(e.side_confidence < 0.8, "{i}: {e:?}");
     }
 }
