@@ -208,7 +208,13 @@ pub fn stream_input(
                 }
                 Some(_) => {}
             }
+            // Cleared in place: the header's strings keep their buffers (clearing the message
+            // would drop the header and allocate its strings again for every sample). A message
+            // without a header then reads as one with an empty header: no stamp, no frame.
+            let mut header = message.header.take().unwrap_or_default();
+            header.clear();
             message.clear();
+            message.header = Some(header);
             message
                 .merge(data)
                 .with_context(|| format!("{}: undecodable ImuCalibrated", path.display()))?;
