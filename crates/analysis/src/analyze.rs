@@ -92,6 +92,9 @@ pub const STEP_FACTORS: std::ops::RangeInclusive<f64> = 0.3..=4.0;
 /// in the three 20 m walks of ipol-patients (`gait analyze … --known-distance 20` prints them).
 const UNCERTAIN_LENGTHS: &str = "step lengths use the population factor: on people it was not fitted to, a walk's distance was off by 12.5 % on average (healthy adults) and by 5-17 % in patients' 20 m walks; fit this person's factor with --known-distance on a walk of known length";
 
+/// Why no side is sure without the body axes (the confidence's bound: `docs/gait-analysis.md`).
+pub const SIDES_WITHOUT_AXES: &str = "without --axes the right foot is told from the pelvis's yaw rate, whose sign at a contact follows the foot in about 85 % of people, so no side is surer than 0.85: give --axes for sure sides";
+
 /// The distance of the steps of the reported walking bouts (those of the JSON and the tables).
 pub fn walked_m(a: &Analysis) -> f64 {
     let bouts: BTreeSet<u64> = a.bouts.iter().map(|b| b.index).collect();
@@ -528,6 +531,10 @@ pub fn run(args: &AnalyzeArgs) -> anyhow::Result<String> {
         out.push_str(&format!(
             "sides: {sure:.0} % of the {contacts} initial contacts sure (side confidence ≥ {SURE_SIDE}), {unsure:.0} % unsure (< {UNSURE_SIDE}: check them before reading a left/right difference)\n"
         ));
+        if !analysis.body_axes {
+            out.push_str(SIDES_WITHOUT_AXES);
+            out.push('\n');
+        }
     }
     // The pelvis angles are body angles only when the axes are known.
     if args.options.axes.is_some() {

@@ -41,6 +41,10 @@ pub struct Analysis {
     pub input_skipped: u64,
     #[serde(skip)]
     pub input_skipped_text: String,
+    /// The samples were in body axes (`--axes`, or a recording in frame `pelvis`): the sides'
+    /// right is known, not learned from the yaw rate.
+    #[serde(skip)]
+    pub body_axes: bool,
 }
 
 impl Analysis {
@@ -180,6 +184,7 @@ impl Pipeline {
             }
             if s.body_axes {
                 self.detector.use_body_axes();
+                self.analysis.body_axes = true;
             }
         }
         self.push(s.imu);

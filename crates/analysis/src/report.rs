@@ -599,7 +599,7 @@ pub fn render(
                 section {
                     h2 { "Method" }
                     p.src {
-                        "Orientation " (a.parameters.orientation) " (rest-bias estimation); contacts from the vertical acceleration (McCamley 2012, scaled to the cadence); side from the yaw rate; step length by the inverted pendulum (Zijlstra & Hof 2003) with sensor height "
+                        "Orientation " (a.parameters.orientation) " (rest-bias estimation); contacts from the vertical acceleration (McCamley 2012, scaled to the cadence); side from the trunk's sway onto the landing foot (its direction from the axes, else from the yaw rate); step length by the inverted pendulum (Zijlstra & Hof 2003) with sensor height "
                         (a.parameters.leg_length_m) " m and factor " (a.parameters.step_length_factor)
                         ". Bout summaries leave out each bout's first and last step. Validation figures: the project's docs/gait-analysis.md."
                     }

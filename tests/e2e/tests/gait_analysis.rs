@@ -974,7 +974,8 @@ fn a_turned_and_tilted_sensor_in_daily_activities_gives_the_same_analysis() {
 }
 
 /// The printed table gives each foot's pelvic range of motion when the body axes are known,
-/// and leaves it out when they are not (the angles would be the sensor's).
+/// and leaves it out when they are not (the angles would be the sensor's); without them it says
+/// why no side is sure.
 #[test]
 fn the_table_shows_pelvis_ranges_only_with_the_axes() {
     let csv = repo().join(WALK_CSV);
@@ -996,9 +997,15 @@ fn the_table_shows_pelvis_ranges_only_with_the_axes() {
         (3.0..15.0).contains(&ranges[0]) && (3.0..15.0).contains(&ranges[2]),
         "{row}"
     );
+    assert!(!with.contains("without --axes"), "{with}");
     let without = gait(&["analyze", &csv.to_string_lossy()]);
     assert!(without.status.success(), "{}", text(&without));
-    assert!(!String::from_utf8_lossy(&without.stdout).contains("pelvic"));
+    let without = String::from_utf8_lossy(&without.stdout).into_owned();
+    assert!(!without.contains("pelvic"));
+    assert!(
+        without.contains("without --axes the right foot is told from the pelvis's yaw rate"),
+        "{without}"
+    );
 }
 
 /// The lab walk with 0.15 s lost every 2 s (a lossy radio link): the contacts inside the walk
