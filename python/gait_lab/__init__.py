@@ -161,12 +161,15 @@ def analyze(acc, gyr=None, *, fs: Optional[float] = None, t=None, mag=None,
 
 
 def analyze_file(path, *, fs: Optional[float] = None, axes: Optional[str] = None,
+                 device: Optional[str] = None,
                  leg_length: Optional[float] = None, height: Optional[float] = None,
                  step_factor: Optional[float] = None, algorithm: str = "basic-vqf",
                  use_mag: bool = False, published: bool = False) -> Analysis:
     """``gait analyze FILE`` (a recording or an IMU CSV), in memory: exactly what
-    ``gait analyze FILE --json`` writes."""
-    text = _gait_lab.analyze_file_json(str(path), fs=fs, axes=axes, leg_length=leg_length,
+    ``gait analyze FILE --json`` writes. ``device``: the unit to analyse in a recording of
+    several (``gait analyze --device``)."""
+    text = _gait_lab.analyze_file_json(str(path), fs=fs, axes=axes, device=device,
+                                       leg_length=leg_length,
                                        height=height, step_factor=step_factor,
                                        algorithm=algorithm, use_mag=use_mag, published=published)
     return Analysis(json.loads(text))

@@ -133,6 +133,7 @@ fn analyze_json(
     let axes = parse_axes(axes)?;
     let options = AnalysisOptions {
         axes,
+        device: None,
         leg_length,
         height,
         step_factor: step_factor
@@ -295,7 +296,7 @@ fn stamp_s(m: &prost_reflect::DynamicMessage) -> Option<f64> {
 /// `gait analyze FILE` (a recording or an IMU CSV) in memory: the `gait-analysis/1` document as
 /// JSON, exactly what `gait analyze FILE --json` writes.
 #[pyfunction]
-#[pyo3(signature = (path, *, fs=None, axes=None, leg_length=None, height=None,
+#[pyo3(signature = (path, *, fs=None, axes=None, device=None, leg_length=None, height=None,
     step_factor=None, algorithm="basic-vqf", use_mag=false, published=false))]
 #[allow(clippy::too_many_arguments)]
 fn analyze_file_json(
@@ -303,6 +304,7 @@ fn analyze_file_json(
     path: PathBuf,
     fs: Option<f64>,
     axes: Option<&str>,
+    device: Option<String>,
     leg_length: Option<f64>,
     height: Option<f64>,
     step_factor: Option<f64>,
@@ -313,6 +315,7 @@ fn analyze_file_json(
     let axes = parse_axes(axes)?;
     let options = AnalysisOptions {
         axes,
+        device,
         leg_length,
         height,
         step_factor: step_factor
@@ -322,8 +325,12 @@ fn analyze_file_json(
     let config = config(&options).map_err(error)?;
     py.detach(|| {
         let run = gait_analysis::analyze::Run::default();
-        let analysis =
-            gait_analysis::analyze::analyze_file_with(&path, axes.as_ref(), fs, &config, run)?;
+        let analysis = gait_analysis::analyze::analyze_file_with(
+            &path,
+            &options.read_options(),
+            &config,
+            run,
+        )?;
         Ok(serde_json::to_string(&analysis_file(
             &analysis, &path, &config,
         ))?)

@@ -67,10 +67,13 @@ fn main() -> anyhow::Result<()> {
         "no *Test11*.imu.csv in {}",
         cli.data.display()
     );
-    let axes: gait_model::AxisMap = "x=up,y=right,z=forward".parse()?;
+    let read = gait_io::ReadOptions {
+        axes: Some("x=up,y=right,z=forward".parse()?),
+        ..Default::default()
+    };
     let inputs: Vec<_> = files
         .iter()
-        .map(|f| gait_io::read_input(f, Some(&axes), None))
+        .map(|f| gait_io::read_input(f, &read))
         .collect::<anyhow::Result<_>>()?;
     let hours: f64 = inputs
         .iter()

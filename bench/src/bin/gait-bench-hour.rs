@@ -221,13 +221,13 @@ fn main() -> anyhow::Result<()> {
     };
     let read_only = time(cli.repeat, || {
         let mut n = 0u64;
-        gait_io::stream_input(&mcap, None, None, |_| n += 1)?;
+        gait_io::stream_input(&mcap, &Default::default(), |_| n += 1)?;
         Ok(())
     })?;
     let orientation = time(cli.repeat, || {
         let mut core = OrientationEstimator::new(config.orientation.clone());
         let mut out = Vec::new();
-        gait_io::stream_input(&mcap, None, None, |s| {
+        gait_io::stream_input(&mcap, &Default::default(), |s| {
             out.clear();
             core.push_into(s.imu, &mut out);
         })?;
@@ -235,7 +235,7 @@ fn main() -> anyhow::Result<()> {
     })?;
     let pipeline = time(cli.repeat, || {
         let mut p = Pipeline::new(&config);
-        gait_io::stream_input(&mcap, None, None, |s| p.push_input(s))?;
+        gait_io::stream_input(&mcap, &Default::default(), |s| p.push_input(s))?;
         p.finish();
         Ok(())
     })?;

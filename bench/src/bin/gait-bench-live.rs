@@ -133,7 +133,7 @@ fn main() -> anyhow::Result<()> {
         files.sort();
         let mut tally = Tally::default();
         for f in &files {
-            let input = gait_io::read_input(f, None, None)?;
+            let input = gait_io::read_input(f, &Default::default())?;
             run(&input.samples, &mut tally);
         }
         print_row(

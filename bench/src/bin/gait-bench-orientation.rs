@@ -74,7 +74,7 @@ except ImportError as e:
 
 fn main() -> anyhow::Result<()> {
     let cli = Cli::parse();
-    let (base, fs) = match gait_io::read_input(&cli.source, None, None) {
+    let (base, fs) = match gait_io::read_input(&cli.source, &Default::default()) {
         Ok(input) if input.has_mag => {
             let fs = (input.samples.len() - 1) as f64
                 / (input.samples[input.samples.len() - 1].t_s - input.samples[0].t_s);

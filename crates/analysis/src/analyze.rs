@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use crate::orientation::FilterArgs;
 use anyhow::{Context, bail};
 use gait_events::{DetectorParams, EventKind, Side};
-use gait_io::{refuse_overwriting_inputs, stream_input, stream_input_threaded};
+use gait_io::{ReadOptions, refuse_overwriting_inputs, stream_input, stream_input_threaded};
 use gait_model::AxisMap;
 use gait_model::formats::AnalysisFile;
 use gait_parameters::EstimatorParams;
@@ -50,6 +50,9 @@ pub struct AnalysisOptions {
     /// Where each sensor axis points in the body (x forward, y left, z up); needed for the pelvis angles only
     #[arg(long)]
     pub axes: Option<AxisMap>,
+    /// A recording of several units (one recorder for the lab): analyse this unit's stream (its id in gait/ID/…)
+    #[arg(long, value_name = "ID")]
+    pub device: Option<String>,
     /// Height of the sensor above the floor when standing (the pendulum length), m [default: 0.6 × --height, else 1.0]
     #[arg(long, conflicts_with = "height")]
     pub leg_length: Option<f64>,
@@ -62,6 +65,17 @@ pub struct AnalysisOptions {
     /// Orientation filter (the node's options)
     #[command(flatten)]
     pub filter: FilterArgs,
+}
+
+impl AnalysisOptions {
+    /// How the inputs are read.
+    pub fn read_options(&self) -> ReadOptions {
+        ReadOptions {
+            axes: self.axes,
+            fs: self.filter.fs,
+            device: self.device.clone(),
+        }
+    }
 }
 
 /// The pendulum length from --leg-length or --height.
@@ -165,8 +179,7 @@ pub struct Run {
 /// Runs the analysis of `input`: its reading on a second thread, a spinner on long inputs.
 pub fn analyze_file(
     input: &Path,
-    axes: Option<&AxisMap>,
-    fs: Option<f64>,
+    read: &ReadOptions,
     config: &AnalysisConfig,
 ) -> anyhow::Result<Analysis> {
     let run = Run {
@@ -174,14 +187,13 @@ pub fn analyze_file(
         progress: true,
         ..Run::default()
     };
-    analyze_file_with(input, axes, fs, config, run)
+    analyze_file_with(input, read, config, run)
 }
 
 /// [`analyze_file`] as `run` says.
 pub fn analyze_file_with(
     input: &Path,
-    axes: Option<&AxisMap>,
-    fs: Option<f64>,
+    read: &ReadOptions,
     config: &AnalysisConfig,
     run: Run,
 ) -> anyhow::Result<Analysis> {
@@ -213,9 +225,9 @@ pub fn analyze_file_with(
         }
     };
     let read = if run.reader_thread {
-        stream_input_threaded(input, axes, fs, each)?
+        stream_input_threaded(input, read, each)?
     } else {
-        stream_input(input, axes, fs, each)?
+        stream_input(input, read, each)?
     };
     bar.finish_and_clear();
     let mut analysis = pipeline.finish();
@@ -483,14 +495,14 @@ pub fn run(args: &AnalyzeArgs) -> anyhow::Result<String> {
     }
     let options = &args.options;
     let mut config = config;
-    let mut analysis = analyze_file(single, options.axes.as_ref(), options.filter.fs, &config)?;
+    let mut analysis = analyze_file(single, &options.read_options(), &config)?;
     let mut fitted_note = String::new();
     if let Some(known) = args.known_distance {
         let population = config.parameters.step_length_factor;
         let fitted = fitted_step_factor(&analysis, population, known)?;
         config.parameters.step_length_factor = fitted;
         // Again with the fitted factor: lengths are proportional to it, the bout gates on them not.
-        analysis = analyze_file(single, options.axes.as_ref(), options.filter.fs, &config)?;
+        analysis = analyze_file(single, &options.read_options(), &config)?;
         let walked = walked_m(&analysis);
         fitted_note = format!(
             "step-length factor fitted to the known {known} m: {fitted:.3} (population {population}); the steps now add up to {walked:.2} m. Use --step-factor {fitted:.3} for this person's other walks\n"

@@ -170,13 +170,7 @@ fn one(
     out: &Path,
 ) -> anyhow::Result<(f64, SummaryRecord)> {
     let options = &args.options;
-    let analysis = analyze_file_with(
-        file,
-        options.axes.as_ref(),
-        options.filter.fs,
-        config,
-        Run::default(),
-    )?;
+    let analysis = analyze_file_with(file, &options.read_options(), config, Run::default())?;
     let document = analysis_file(&analysis, file, config);
     gait_io::write_atomically_with(&out.join(format!("{name}.json")), |w| {
         Ok(serde_json::to_writer_pretty(w, &document)?)

@@ -6,7 +6,7 @@ use anyhow::{Context, bail};
 use gait_model::AxisMap;
 
 pub use gait_io::files::{refuse_overwriting_inputs, write_atomically, write_atomically_with};
-use gait_io::{Input, read_input};
+use gait_io::{Input, ReadOptions, read_input};
 use gait_model::quat::{self, Quat};
 use gait_orientation::estimator::{
     AccRejection, Algorithm, Estimate, EstimatorConfig, ImuSample, OrientationEstimator,
@@ -124,6 +124,9 @@ pub struct OrientationArgs {
     /// Where each sensor axis points in the body (x forward, y left, z up); without it the output is sensor -> earth
     #[arg(long)]
     pub axes: Option<AxisMap>,
+    /// A recording of several units: this unit's stream (its id in gait/ID/…)
+    #[arg(long, value_name = "ID")]
+    pub device: Option<String>,
     #[command(flatten)]
     pub filter: FilterArgs,
     /// Output CSV: t_s,q_w,q_x,q_y,q_z (sensor -> earth, earth z up)
@@ -134,7 +137,12 @@ pub struct OrientationArgs {
 pub fn run(args: &OrientationArgs) -> anyhow::Result<String> {
     refuse_overwriting_inputs(&args.csv, &args.filter.inputs(&args.input))?;
     let config = args.filter.config()?;
-    let input = read_input(&args.input, args.axes.as_ref(), args.filter.fs)?;
+    let read = ReadOptions {
+        axes: args.axes,
+        fs: args.filter.fs,
+        device: args.device.clone(),
+    };
+    let input = read_input(&args.input, &read)?;
     if args.filter.mag && !input.has_mag {
         bail!(
             "{}: --mag given but the input has no magnetometer",
@@ -290,7 +298,7 @@ pub fn evaluate(args: &EvalArgs) -> anyhow::Result<Vec<TrialResult>> {
 }
 
 fn evaluate_trial(file: &Path, algorithms: &[Algorithm]) -> anyhow::Result<Vec<TrialResult>> {
-    let input = read_input(file, None, None)?;
+    let input = read_input(file, &ReadOptions::default())?;
     if input.reference.iter().all(Option::is_none) {
         bail!("{}: no ref_q_* reference orientation", file.display());
     }

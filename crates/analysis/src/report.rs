@@ -640,13 +640,7 @@ pub fn run(args: &ReportArgs) -> anyhow::Result<String> {
             progress: true,
             early_contacts: false,
         };
-        let analysis = analyze_file_with(
-            input,
-            args.analyze.axes.as_ref(),
-            args.analyze.filter.fs,
-            &config,
-            run,
-        )?;
+        let analysis = analyze_file_with(input, &args.analyze.read_options(), &config, run)?;
         let meta = if input.extension().is_some_and(|e| e == "mcap") {
             session_metadata(input)
         } else {

@@ -18,12 +18,22 @@ pub struct Input {
     pub has_mag: bool,
 }
 
-/// Reads an IMU CSV (shared format) or a recording's `gait.v1.ImuCalibrated` stream. With `axes`
-/// the sensor axes are mapped to the body (x forward, y left, z up) and the reference is dropped;
-/// with `fs` the samples are numbered at that rate (their own times ignored).
-pub fn read_input(path: &Path, axes: Option<&AxisMap>, fs: Option<f64>) -> anyhow::Result<Input> {
+/// How an input is read: which unit's stream, in which axes, at which rate.
+#[derive(Debug, Clone, Default)]
+pub struct ReadOptions {
+    /// The sensor axes mapped to the body (x forward, y left, z up); the reference is dropped.
+    pub axes: Option<AxisMap>,
+    /// The samples numbered at this rate (their own times ignored).
+    pub fs: Option<f64>,
+    /// A recording of several units: the stream of this one (`gait/DEVICE/…`).
+    pub device: Option<String>,
+}
+
+/// Reads an IMU CSV (shared format) or a recording's `gait.v1.ImuCalibrated` stream, as
+/// `options` say.
+pub fn read_input(path: &Path, options: &ReadOptions) -> anyhow::Result<Input> {
     let mut input = Input::default();
-    let read = stream_input(path, axes, fs, |s| {
+    let read = stream_input(path, options, |s| {
         input.samples.push(s.imu);
         input.reference.push(s.reference);
         input.movement.push(s.movement);
@@ -126,10 +136,10 @@ impl InputSummary {
 /// stamped from its start. An error part-way ends the stream with that error.
 pub fn stream_input(
     path: &Path,
-    axes: Option<&AxisMap>,
-    fs: Option<f64>,
+    options: &ReadOptions,
     mut each: impl FnMut(InputSample),
 ) -> anyhow::Result<InputSummary> {
+    let (axes, fs) = (options.axes.as_ref(), options.fs);
     let map = |v: [f64; 3]| {
         let v = axes.map_or(v, |a| a.apply(v));
         Vec3::new(v[0], v[1], v[2])
@@ -193,17 +203,27 @@ pub fn stream_input(
             [v.x, v.y, v.z]
         };
         // One unit's stream: a recording of several units (one recorder for a whole lab) would
-        // otherwise interleave their samples into one nonsense walk.
+        // otherwise interleave their samples into one nonsense walk. `device` picks the unit.
         let mut unit_topic: Option<String> = None;
         let mut other_units: std::collections::BTreeSet<String> = Default::default();
         recording.visit_messages(|schema, topic, _log_time, data| {
             if schema != "gait.v1.ImuCalibrated" {
                 return Ok(());
             }
+            if let Some(device) = &options.device
+                && device_of(topic) != Some(device.as_str())
+            {
+                if !other_units.contains(topic) {
+                    other_units.insert(topic.to_owned());
+                }
+                return Ok(());
+            }
             match &unit_topic {
                 None => unit_topic = Some(topic.to_owned()),
                 Some(t) if t != topic => {
-                    other_units.insert(topic.to_owned());
+                    if !other_units.contains(topic) {
+                        other_units.insert(topic.to_owned());
+                    }
                     return Ok(());
                 }
                 Some(_) => {}
@@ -260,13 +280,21 @@ pub fn stream_input(
             }
             Ok(())
         })?;
-        if !other_units.is_empty() {
-            bail!(
-                "{}: the IMU streams of several units ({}, {}): this reads one unit's recording; record each unit to its own file (a recorder per device with --topics 'gait/ID/**')",
+        match (&options.device, unit_topic) {
+            (Some(device), None) => bail!(
+                "{}: no IMU stream of unit {device} (units here: {})",
                 path.display(),
-                unit_topic.unwrap_or_default(),
-                other_units.into_iter().collect::<Vec<_>>().join(", ")
-            );
+                units_text(&other_units)
+            ),
+            (None, Some(unit)) if !other_units.is_empty() => {
+                other_units.insert(unit);
+                bail!(
+                    "{}: the IMU streams of several units ({}): give the one to analyse with --device ID",
+                    path.display(),
+                    units_text(&other_units)
+                )
+            }
+            _ => {}
         }
         emit_sorted(&mut pending, 0, &mut read);
         if read.samples == 0 && read.skipped() == 0 {
@@ -319,6 +347,30 @@ pub fn stream_input(
     read.time_origin_s = origin.unwrap_or(0.0);
     read.check_length(&path.display())?;
     Ok(read)
+}
+
+/// The unit a recorded stream's key names: `gait/DEVICE/imu/calibrated` → DEVICE.
+fn device_of(topic: &str) -> Option<&str> {
+    let mut parts = topic.split('/');
+    match (parts.next(), parts.next()) {
+        (Some("gait"), Some(device)) => Some(device),
+        _ => None,
+    }
+}
+
+/// `lb01 (gait/lb01/imu/calibrated), …`: the units of IMU streams, for a message.
+fn units_text(topics: &std::collections::BTreeSet<String>) -> String {
+    if topics.is_empty() {
+        return "none".into();
+    }
+    topics
+        .iter()
+        .map(|t| match device_of(t) {
+            Some(device) => format!("{device} ({t})"),
+            None => t.clone(),
+        })
+        .collect::<Vec<_>>()
+        .join(", ")
 }
 
 /// IMU samples given as arrays (the Python package's input): the accelerometer (m/s²) and
@@ -457,18 +509,17 @@ pub fn stream_arrays(
 /// The same samples in the same order as [`stream_input`].
 pub fn stream_input_threaded(
     path: &Path,
-    axes: Option<&AxisMap>,
-    fs: Option<f64>,
+    options: &ReadOptions,
     mut each: impl FnMut(InputSample),
 ) -> anyhow::Result<InputSummary> {
     const BATCH: usize = 4096;
     let (tx, rx) = std::sync::mpsc::sync_channel::<Vec<InputSample>>(4);
-    let (path, axes) = (path.to_owned(), axes.copied());
+    let (path, options) = (path.to_owned(), options.clone());
     let reader = std::thread::Builder::new()
         .name("gait-reader".into())
         .spawn(move || {
             let mut batch = Vec::with_capacity(BATCH);
-            let summary = stream_input(&path, axes.as_ref(), fs, |s| {
+            let summary = stream_input(&path, &options, |s| {
                 batch.push(s);
                 if batch.len() == BATCH {
                     // A closed channel means the caller stopped: nothing more to hand over.
@@ -533,7 +584,7 @@ mod tests {
             .unwrap();
         }
         w.finish().unwrap();
-        let input = read_input(&path, None, None).unwrap();
+        let input = read_input(&path, &ReadOptions::default()).unwrap();
         assert_eq!(input.samples.len() as u64, n);
         for (i, s) in input.samples.iter().enumerate() {
             assert!((s.t_s - i as f64 * 0.01).abs() < 1e-9, "{i}: {}", s.t_s);
@@ -552,14 +603,22 @@ mod tests {
         }
         std::fs::write(&path, text).unwrap();
         let mut times = Vec::new();
-        let read = stream_input(&path, None, None, |s| times.push(s.imu.t_s)).unwrap();
+        let read = stream_input(&path, &ReadOptions::default(), |s| times.push(s.imu.t_s)).unwrap();
         assert_eq!(read.time_origin_s, 1_765_000_000.5);
         assert_eq!(times.len(), 200);
         for (i, t) in times.iter().enumerate() {
             assert!((t - i as f64 * 0.01).abs() < 1e-6, "{i}: {t}");
         }
         // Numbered rows are at n / fs from row 0.
-        let read = stream_input(&path, None, Some(100.0), |_| {}).unwrap();
+        let read = stream_input(
+            &path,
+            &ReadOptions {
+                fs: Some(100.0),
+                ..ReadOptions::default()
+            },
+            |_| {},
+        )
+        .unwrap();
         assert_eq!(read.time_origin_s, 0.0);
     }
 
@@ -573,7 +632,7 @@ mod tests {
                 .map(|i| format!("0.0{i},0,0,9.81,0,0,0\n"))
                 .collect();
             std::fs::write(&path, format!("{head}{body}")).unwrap();
-            let err = stream_input(&path, None, None, |_| {}).unwrap_err();
+            let err = stream_input(&path, &ReadOptions::default(), |_| {}).unwrap_err();
             assert!(
                 format!("{err:#}").contains(&format!("{rows} usable sample(s)")),
                 "{err:#}"
@@ -592,7 +651,7 @@ mod tests {
             text.push_str(&format!("{},0,0,{acc_z},0,0,0\n", i as f64 * 0.01));
         }
         std::fs::write(&path, text).unwrap();
-        let read = stream_input(&path, None, None, |_| {}).unwrap();
+        let read = stream_input(&path, &ReadOptions::default(), |_| {}).unwrap();
         assert_eq!((read.samples, read.skipped_out_of_range), (99, 1));
         assert_eq!(
             read.skipped_text(),
@@ -601,7 +660,7 @@ mod tests {
     }
 
     #[test]
-    fn a_recording_of_several_units_is_refused_not_interleaved() {
+    fn a_recording_of_several_units_is_read_one_unit_at_a_time() {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("lab.mcap");
         let mut w = crate::RecordingWriter::create(&path, &Default::default()).unwrap();
@@ -616,7 +675,8 @@ mod tests {
                     acc_mps2: Some(gait_schemas::foxglove::Vector3 {
                         x: 0.0,
                         y: 0.0,
-                        z: 9.81,
+                        // The units told apart by what they measure.
+                        z: if device == "lb02" { 9.81 + 0.5 } else { 9.81 },
                     }),
                     gyr_radps: Some(Default::default()),
                     ..Default::default()
@@ -634,9 +694,26 @@ mod tests {
             }
         }
         w.finish().unwrap();
-        let err = format!("{:#}", read_input(&path, None, None).unwrap_err());
+        let err = format!(
+            "{:#}",
+            read_input(&path, &ReadOptions::default()).unwrap_err()
+        );
         assert!(
-            err.contains("several units (gait/lb01/imu/calibrated, gait/lb02/imu/calibrated)"),
+            err.contains("several units (lb01 (gait/lb01/imu/calibrated), lb02 (gait/lb02/imu/calibrated)): give the one to analyse with --device ID"),
+            "{err}"
+        );
+        let unit = |device: &str| ReadOptions {
+            device: Some(device.into()),
+            ..ReadOptions::default()
+        };
+        let lb02 = read_input(&path, &unit("lb02")).unwrap();
+        assert_eq!(lb02.samples.len(), 300);
+        assert!(lb02.samples.iter().all(|s| s.acc.z == 9.81 + 0.5));
+        let lb01 = read_input(&path, &unit("lb01")).unwrap();
+        assert!(lb01.samples.iter().all(|s| s.acc.z == 9.81));
+        let err = format!("{:#}", read_input(&path, &unit("lb03")).unwrap_err());
+        assert!(
+            err.contains("no IMU stream of unit lb03 (units here: lb01 (gait/lb01/imu/calibrated), lb02 (gait/lb02/imu/calibrated))"),
             "{err}"
         );
     }

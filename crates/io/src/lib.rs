@@ -13,7 +13,7 @@ pub use files::{
     is_stdio, refuse_overwriting_inputs, write_atomically, write_atomically_with, write_output,
 };
 pub use input::{
-    Arrays, Input, InputSample, InputSummary, read_input, stream_arrays, stream_input,
+    Arrays, Input, InputSample, InputSummary, ReadOptions, read_input, stream_arrays, stream_input,
     stream_input_threaded,
 };
 pub use recording::{

@@ -12,9 +12,8 @@ struct Cli {
     args: gait_foxglove_bridge::FoxgloveBridgeArgs,
 }
 
-#[tokio::main]
-async fn main() -> std::process::ExitCode {
+fn main() -> std::process::ExitCode {
     gait_runtime::init_logging();
     let cli = Cli::parse();
-    gait_runtime::exit_code(gait_foxglove_bridge::run(cli.args).await)
+    gait_runtime::block_on_main(gait_foxglove_bridge::run(cli.args))
 }

@@ -249,14 +249,7 @@ fn default_recovered(input: &std::path::Path) -> PathBuf {
 fn main() -> ExitCode {
     gait_runtime::init_logging();
     let cli = Cli::parse();
-    let runtime = match tokio::runtime::Runtime::new() {
-        Ok(rt) => rt,
-        Err(e) => {
-            eprintln!("error: cannot start the async runtime: {e}");
-            return ExitCode::FAILURE;
-        }
-    };
-    gait_runtime::exit_code(runtime.block_on(run(cli)))
+    gait_runtime::block_on_main(run(cli))
 }
 
 #[cfg(test)]

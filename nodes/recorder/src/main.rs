@@ -12,16 +12,12 @@ struct Cli {
     args: gait_recorder::RecordArgs,
 }
 
-#[tokio::main]
-async fn main() -> std::process::ExitCode {
+fn main() -> std::process::ExitCode {
     gait_runtime::init_logging();
     let cli = Cli::parse();
-    gait_runtime::exit_code(
-        async {
-            let outcome = gait_recorder::run(cli.args).await?;
-            gait_recorder::print_outcome(&outcome);
-            Ok(())
-        }
-        .await,
-    )
+    gait_runtime::block_on_main(async {
+        let outcome = gait_recorder::run(cli.args).await?;
+        gait_recorder::print_outcome(&outcome);
+        Ok(())
+    })
 }

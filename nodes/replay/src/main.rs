@@ -12,16 +12,12 @@ struct Cli {
     args: gait_replay::ReplayArgs,
 }
 
-#[tokio::main]
-async fn main() -> std::process::ExitCode {
+fn main() -> std::process::ExitCode {
     gait_runtime::init_logging();
     let cli = Cli::parse();
-    gait_runtime::exit_code(
-        async {
-            let outcome = gait_replay::run(cli.args).await?;
-            eprintln!("replayed {} messages", outcome.messages);
-            Ok(())
-        }
-        .await,
-    )
+    gait_runtime::block_on_main(async {
+        let outcome = gait_replay::run(cli.args).await?;
+        eprintln!("replayed {} messages", outcome.messages);
+        Ok(())
+    })
 }

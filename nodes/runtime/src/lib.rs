@@ -67,7 +67,19 @@ impl Node {
             connect = ?args.connect_endpoints(),
             "opening zenoh session (waits for the router)"
         );
-        let session = zenoh::open(config).await.map_err(zerr)?;
+        // A router that refuses this client (or is not there) keeps Zenoh's open retrying, and
+        // it blocks its thread while it does: on a task of its own, SIGINT / SIGTERM end the
+        // wait (also where the shell ignores SIGINT for the process).
+        let open = tokio::spawn(async move { zenoh::open(config).await });
+        let session = tokio::select! {
+            session = open => session.map_err(zerr)?.map_err(zerr)?,
+            () = shutdown_signal() => {
+                return Err(BusError::Zenoh(format!(
+                    "stopped while waiting for the router at {} (not there, or it refuses this client: check the Zenoh config's user, password and certificates)",
+                    args.connect_endpoints().join(", ")
+                )));
+            }
+        };
         Ok(Node {
             session,
             name: name.to_owned(),
@@ -137,6 +149,24 @@ pub fn init_logging() {
 }
 
 /// Ends a node's `main`: prints the error chain (not a backtrace) and sets the exit code.
+/// Runs an executable's async `main` on a new runtime and sets the exit code from its result.
+/// The runtime's end is not awaited past a second: a Zenoh open stopped while it retried
+/// still holds a thread, which would keep the process from exiting.
+pub fn block_on_main(
+    main: impl std::future::Future<Output = anyhow::Result<()>>,
+) -> std::process::ExitCode {
+    let runtime = match tokio::runtime::Runtime::new() {
+        Ok(rt) => rt,
+        Err(e) => {
+            eprintln!("error: cannot start the async runtime: {e}");
+            return std::process::ExitCode::FAILURE;
+        }
+    };
+    let result = runtime.block_on(main);
+    runtime.shutdown_timeout(std::time::Duration::from_secs(1));
+    exit_code(result)
+}
+
 pub fn exit_code(result: anyhow::Result<()>) -> std::process::ExitCode {
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

@@ -278,14 +278,7 @@ pub fn node_main<N: NodeOperator>(binary: &'static str) -> std::process::ExitCod
         Ok(c) => c,
         Err(e) => e.exit(),
     };
-    let runtime = match tokio::runtime::Runtime::new() {
-        Ok(rt) => rt,
-        Err(e) => {
-            eprintln!("error: cannot start the async runtime: {e}");
-            return std::process::ExitCode::FAILURE;
-        }
-    };
-    crate::exit_code(runtime.block_on(run::<N>(command)))
+    crate::block_on_main(run::<N>(command))
 }
 
 #[cfg(test)]

@@ -12,9 +12,8 @@ struct Cli {
     args: gait_serial_bridge::node::BridgeArgs,
 }
 
-#[tokio::main]
-async fn main() -> std::process::ExitCode {
+fn main() -> std::process::ExitCode {
     gait_runtime::init_logging();
     let cli = Cli::parse();
-    gait_runtime::exit_code(gait_serial_bridge::node::run(cli.args).await)
+    gait_runtime::block_on_main(gait_serial_bridge::node::run(cli.args))
 }

@@ -1416,3 +1416,79 @@ fn ipol_patients_evaluation() {
         assert!(error <= max_error, "{trial}: {ours:.1} m of {known}");
     }
 }
+
+/// Recorded messages: (log time, encoded message).
+type Messages = [(u64, Vec<u8>)];
+
+/// Writes the recorded IMU messages of each unit into one recording, in time order, as one
+/// recorder of the whole lab (`topics: 'gait/**'`) would.
+fn lab_recording(path: &Path, units: &[(&str, &Messages)]) {
+    let mut all: Vec<(u64, String, &[u8])> = units
+        .iter()
+        .flat_map(|(device, messages)| {
+            messages
+                .iter()
+                .map(move |(t, data)| (*t, format!("gait/{device}/imu/calibrated"), &data[..]))
+        })
+        .collect();
+    all.sort_by_key(|m| m.0);
+    let mut w = gait_io::RecordingWriter::create(path, &Default::default()).unwrap();
+    for (sequence, (t, topic, data)) in all.into_iter().enumerate() {
+        w.write(&topic, "gait.v1.ImuCalibrated", sequence as u32, t, t, data)
+            .unwrap();
+    }
+    w.finish().unwrap();
+}
+
+/// A recording of two units (one recorder for the whole lab): `--device` analyses one of them
+/// exactly as the recording of that unit alone; without it the file is refused, naming both
+/// units, and a unit it does not hold is refused naming those it does.
+#[test]
+fn one_unit_of_a_lab_recording_is_analysed_with_device() {
+    let dir = tempfile::tempdir().unwrap();
+    let walk = gait_io::Recording::open(&repo().join(WALK)).unwrap();
+    let mut imu = Vec::new();
+    walk.visit_messages(|schema, _topic, log_time, data| {
+        if schema == "gait.v1.ImuCalibrated" {
+            imu.push((log_time, data.to_vec()));
+        }
+        Ok(())
+    })
+    .unwrap();
+    // The second unit's patient walked the walk's last 60 %: the two analyses differ.
+    let lb02 = &imu[imu.len() * 2 / 5..];
+    let lab = dir.path().join("lab.mcap");
+    lab_recording(&lab, &[("lb01", &imu), ("lb02", lb02)]);
+    let alone = dir.path().join("lb02.mcap");
+    lab_recording(&alone, &[("lb02", lb02)]);
+
+    let lab_s = lab.to_string_lossy().into_owned();
+    assert_clean_failure(
+        &gait(&["analyze", &lab_s]),
+        "the IMU streams of several units (lb01 (gait/lb01/imu/calibrated), lb02 (gait/lb02/imu/calibrated)): give the one to analyse with --device ID",
+    );
+    assert_clean_failure(
+        &gait(&["analyze", &lab_s, "--device", "lb03"]),
+        "no IMU stream of unit lb03 (units here: lb01 (gait/lb01/imu/calibrated), lb02 (gait/lb02/imu/calibrated))",
+    );
+    let without_input = |mut a: serde_json::Value| {
+        a.as_object_mut().unwrap().remove("input");
+        a
+    };
+    let of_lab = |device: &str| {
+        let d = dir.path().join(device);
+        std::fs::create_dir(&d).unwrap();
+        without_input(analyze_json(
+            &[&lab_s, "--device", device, "--leg-length", "0.964"],
+            &d,
+        ))
+    };
+    let (lab_lb01, lab_lb02) = (of_lab("lb01"), of_lab("lb02"));
+    let alone_lb02 = without_input(analyze_json(
+        &[&alone.to_string_lossy(), "--leg-length", "0.964"],
+        dir.path(),
+    ));
+    assert_eq!(lab_lb02, alone_lb02);
+    let (n01, n02) = (contacts(&lab_lb01).len(), contacts(&lab_lb02).len());
+    assert!(n02 >= 10 && n01 > n02, "lb01 {n01} contacts, lb02 {n02}");
+}

@@ -286,9 +286,15 @@ fn a_killed_analysis_node_costs_only_its_outage() {
             .find(|&t| t > killed_at.unwrap())
             .map(stream_at)
             .unwrap_or_else(|| panic!("{victim} did not come back"));
-        // The detector's window before the kill, and one after the outage (a restarted
-        // detector has no samples before it; a restarted filter converges).
-        let (from, to) = (killed - 7_000_000_000, back + 3_000_000_000);
+        // The detector's window before the kill, and after the outage 3 s (a restarted
+        // detector has no samples before it) or, for the filter, the detector's window: a
+        // restarted filter converges (τ 3 s) and its first estimates stay in that window (a
+        // filter back 2.4 s after its kill changed a contact 3.7 s later).
+        let after = match victim {
+            "orientation-filter" => 7_000_000_000,
+            _ => 3_000_000_000,
+        };
+        let (from, to) = (killed - 7_000_000_000, back + after);
         let outside = |t: &u64| *t < from || *t > to;
         let only = |a: &Contacts, b: &Contacts| -> Vec<u64> {
             a.iter().filter(|x| !b.contains(x)).map(|x| x.0).collect()

@@ -199,6 +199,13 @@ fn a_password_protected_lab_and_a_viewer_that_only_watches() {
         (1..=10).contains(&refusals),
         "{refusals} refusals in 8 s:\n{intruder_text}"
     );
+    // Stopped while it waits, it says why it never got in.
+    assert!(
+        intruder_text.contains(&format!(
+            "stopped while waiting for the router at {lab_endpoint} (not there, or it refuses this client"
+        )),
+        "{intruder_text}"
+    );
     // `nobody` is let in (no refusal) and receives nothing: the ACL denies by default.
     let nobody_text = text(&nobody);
     assert!(!nobody_text.contains("close message"), "{nobody_text}");

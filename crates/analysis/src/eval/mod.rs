@@ -17,6 +17,7 @@ mod table;
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, bail};
+use gait_io::ReadOptions;
 use gait_model::AxisMap;
 use gait_model::formats::AnalysisFile;
 
@@ -137,6 +138,7 @@ fn evaluate_trial(reference: &Path, args: &EvalArgs) -> anyhow::Result<Vec<Trial
     let axes = (!args.infer_axes).then_some(args.axes);
     let mut analyze = AnalysisOptions {
         axes,
+        device: None,
         leg_length,
         height,
         step_factor: gait_parameters::EstimatorParams::default().step_length_factor,
@@ -158,8 +160,10 @@ fn evaluate_trial(reference: &Path, args: &EvalArgs) -> anyhow::Result<Vec<Trial
         // The trials already run one thread each.
         None => analyze_file_with(
             &imu,
-            axes.as_ref(),
-            None,
+            &ReadOptions {
+                axes,
+                ..ReadOptions::default()
+            },
             &config,
             Run {
                 early_contacts: args.early_contacts,
