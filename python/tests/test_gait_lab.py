@@ -49,6 +49,15 @@ def test_analyze_file_is_gait_analyze_file(tmp_path):
     assert a.document == json.loads(out.read_text())
 
 
+def test_analyze_file_picks_a_unit_by_device():
+    # The walk is unit lb01's: picking it changes nothing, another unit is refused by name.
+    whole = gait_lab.analyze_file(WALK_MCAP, axes=AXES, leg_length=0.964)
+    lb01 = gait_lab.analyze_file(WALK_MCAP, axes=AXES, leg_length=0.964, device="lb01")
+    assert lb01.document == whole.document
+    with pytest.raises(ValueError, match="no IMU stream of unit lb07"):
+        gait_lab.analyze_file(WALK_MCAP, axes=AXES, leg_length=0.964, device="lb07")
+
+
 def test_arrays_and_a_rate_give_the_same_analysis():
     df = pd.read_csv(WALK_CSV)
     from_frame = gait_lab.analyze(df, axes=AXES, leg_length=0.964)

@@ -6,14 +6,14 @@ use std::path::{Path, PathBuf};
 use crate::orientation::FilterArgs;
 use anyhow::{Context, bail};
 use gait_events::{DetectorParams, EventKind, Side};
-use gait_io::{ReadOptions, refuse_overwriting_inputs, stream_input, stream_input_threaded};
+use gait_io::{ReadOptions, refuse_overwriting_inputs, stream_input, stream_input_staged};
 use gait_model::AxisMap;
 use gait_model::formats::AnalysisFile;
 use gait_parameters::EstimatorParams;
 use gait_parameters::estimator::Stat;
 use gait_parameters::session::{Session, Summary};
 
-use crate::pipeline::{Analysis, AnalysisConfig, Pipeline};
+use crate::pipeline::{Analysis, AnalysisConfig, Orienting, Pipeline};
 pub use crate::tables::{TABLES, left_out_reason, write_tables};
 
 #[derive(clap::Args, Debug, Clone)]
@@ -217,20 +217,27 @@ pub fn analyze_file_with(
         pipeline = pipeline.with_early_contacts(&config.detector);
     }
     let mut i = 0u64;
-    let each = |s: gait_io::InputSample| {
-        pipeline.push_input(s);
+    let mut progress = || {
         i += 1;
         if i.is_multiple_of(100_000) {
             bar.set_position(i);
         }
     };
-    let read = if run.reader_thread {
-        stream_input_threaded(input, read, each)?
+    let (read, mut analysis) = if run.reader_thread {
+        // The orientation filter runs beside the reading, as its node does in the live graph.
+        let (read, orienting) = stream_input_staged(input, read, Orienting::new(config), |o| {
+            pipeline.push_oriented(o);
+            progress();
+        })?;
+        (read, pipeline.finish_oriented(&orienting))
     } else {
-        stream_input(input, read, each)?
+        let read = stream_input(input, read, |s| {
+            pipeline.push_input(s);
+            progress();
+        })?;
+        (read, pipeline.finish())
     };
     bar.finish_and_clear();
-    let mut analysis = pipeline.finish();
     analysis.read_from(&read);
     Ok(analysis)
 }
@@ -583,4 +590,57 @@ pub fn pelvis_ranges(a: &Analysis) -> String {
         ));
     }
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `gait analyze`'s own options parsed from a command line.
+    fn parsed(args: &[&str]) -> AnalyzeArgs {
+        use clap::Parser;
+        #[derive(clap::Parser)]
+        struct Command {
+            #[command(flatten)]
+            analyze: AnalyzeArgs,
+        }
+        Command::parse_from(std::iter::once("gait-analyze").chain(args.iter().copied())).analyze
+    }
+
+    /// The orientation filter beside the reading (one file: two cores) gives the analysis of the
+    /// filter in line, to the bit: the same JSON document.
+    #[test]
+    fn the_filter_beside_the_reading_gives_the_same_analysis() {
+        let repo = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+        for args in [
+            vec!["recordings/lab-walk.mcap", "--leg-length", "0.964"],
+            vec![
+                "recordings/lab-walk.imu.csv",
+                "--axes",
+                "x=up,y=right,z=forward",
+                "--leg-length",
+                "0.964",
+            ],
+        ] {
+            let args = parsed(&args);
+            let config = config(&args.options).unwrap();
+            let input = repo.join(&args.inputs[0]);
+            let document = |reader_thread: bool| {
+                let run = Run {
+                    reader_thread,
+                    trace: true,
+                    ..Run::default()
+                };
+                let a =
+                    analyze_file_with(&input, &args.options.read_options(), &config, run).unwrap();
+                assert!(a.events.len() > 20, "{} events", a.events.len());
+                (
+                    serde_json::to_string(&analysis_file(&a, &input, &config)).unwrap(),
+                    a.trace,
+                    a.samples,
+                )
+            };
+            assert!(document(true) == document(false), "{}", input.display());
+        }
+    }
 }
