@@ -6,14 +6,14 @@ use std::path::{Path, PathBuf};
 use crate::orientation::FilterArgs;
 use anyhow::{Context, bail};
 use gait_events::{DetectorParams, EventKind, Side};
-use gait_io::{ReadOptions, refuse_overwriting_inputs, stream_input, stream_input_staged};
+use gait_io::{ReadOptions, refuse_overwriting_inputs, stream_input, stream_input_threaded};
 use gait_model::AxisMap;
 use gait_model::formats::AnalysisFile;
 use gait_parameters::EstimatorParams;
 use gait_parameters::estimator::Stat;
 use gait_parameters::session::{Session, Summary};
 
-use crate::pipeline::{Analysis, AnalysisConfig, Orienting, Pipeline};
+use crate::pipeline::{Analysis, AnalysisConfig, Pipeline};
 pub use crate::tables::{TABLES, left_out_reason, write_tables};
 
 #[derive(clap::Args, Debug, Clone)]
@@ -217,27 +217,20 @@ pub fn analyze_file_with(
         pipeline = pipeline.with_early_contacts(&config.detector);
     }
     let mut i = 0u64;
-    let mut progress = || {
+    let each = |s: gait_io::InputSample| {
+        pipeline.push_input(s);
         i += 1;
         if i.is_multiple_of(100_000) {
             bar.set_position(i);
         }
     };
-    let (read, mut analysis) = if run.reader_thread {
-        // The orientation filter runs beside the reading, as its node does in the live graph.
-        let (read, orienting) = stream_input_staged(input, read, Orienting::new(config), |o| {
-            pipeline.push_oriented(o);
-            progress();
-        })?;
-        (read, pipeline.finish_oriented(&orienting))
+    let read = if run.reader_thread {
+        stream_input_threaded(input, read, each)?
     } else {
-        let read = stream_input(input, read, |s| {
-            pipeline.push_input(s);
-            progress();
-        })?;
-        (read, pipeline.finish())
+        stream_input(input, read, each)?
     };
     bar.finish_and_clear();
+    let mut analysis = pipeline.finish();
     analysis.read_from(&read);
     Ok(analysis)
 }
@@ -607,10 +600,10 @@ mod tests {
         Command::parse_from(std::iter::once("gait-analyze").chain(args.iter().copied())).analyze
     }
 
-    /// The orientation filter beside the reading (one file: two cores) gives the analysis of the
-    /// filter in line, to the bit: the same JSON document.
+    /// The reading on a thread of its own (one file: two cores) gives the analysis of the reading
+    /// in line, to the bit: the same JSON document, trace and count.
     #[test]
-    fn the_filter_beside_the_reading_gives_the_same_analysis() {
+    fn the_reading_on_its_own_thread_gives_the_same_analysis() {
         let repo = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
         for args in [
             vec!["recordings/lab-walk.mcap", "--leg-length", "0.964"],

@@ -178,41 +178,16 @@ impl Pipeline {
     /// from its first message.
     pub fn push_input(&mut self, s: gait_io::InputSample) {
         if self.analysis.samples == 0 {
-            self.start(s.stamp_ns, s.body_axes);
+            // The detector's hops on the recording's clock (EventDetector::align_hops).
+            if let Some(ns) = s.stamp_ns {
+                self.detector.align_hops(ns);
+            }
+            if s.body_axes {
+                self.detector.use_body_axes();
+                self.analysis.body_axes = true;
+            }
         }
         self.push(s.imu);
-    }
-
-    /// What the first sample tells the detector.
-    fn start(&mut self, stamp_ns: Option<u64>, body_axes: bool) {
-        // The detector's hops on the recording's clock (EventDetector::align_hops).
-        if let Some(ns) = stamp_ns {
-            self.detector.align_hops(ns);
-        }
-        if body_axes {
-            self.detector.use_body_axes();
-            self.analysis.body_axes = true;
-        }
-    }
-
-    /// What [`Orienting`] made of a sample on the reader's thread (in place of
-    /// [`Self::push_input`], whose orientation filter is then left unused).
-    pub fn push_oriented(&mut self, o: Oriented) {
-        match o {
-            Oriented::Start {
-                stamp_ns,
-                body_axes,
-            } => self.start(stamp_ns, body_axes),
-            Oriented::Estimate(e) => self.feed_one(e),
-        }
-    }
-
-    /// [`Self::finish`] after a stream pushed through [`Self::push_oriented`]: `orienting`
-    /// counted the samples and finished the filter.
-    pub fn finish_oriented(mut self, orienting: &Orienting) -> Analysis {
-        self.analysis.samples = orienting.samples;
-        self.analysis.duration_s = orienting.duration_s;
-        self.finish_after_orientation()
     }
 
     pub fn push(&mut self, s: ImuSample) {
@@ -225,20 +200,16 @@ impl Pipeline {
     }
 
     fn feed(&mut self, estimates: &mut Vec<Estimate>) {
-        for e in estimates.drain(..) {
-            self.feed_one(e);
-        }
-    }
-
-    fn feed_one(&mut self, e: Estimate) {
         let mut detections = std::mem::take(&mut self.detections);
-        let (m, p) = motion(&e);
-        if self.keep_trace {
-            self.analysis.trace.push([m.t_s, m.vertical_acc_mps2]);
+        for e in estimates.drain(..) {
+            let (m, p) = motion(&e);
+            if self.keep_trace {
+                self.analysis.trace.push([m.t_s, m.vertical_acc_mps2]);
+            }
+            self.estimate(EstimatorInput::Sample(p));
+            Operator::push(&mut self.detector, m, &mut detections);
+            self.detected(&mut detections);
         }
-        self.estimate(EstimatorInput::Sample(p));
-        Operator::push(&mut self.detector, m, &mut detections);
-        self.detected(&mut detections);
         self.detections = detections;
     }
 
@@ -276,10 +247,6 @@ impl Pipeline {
         let mut estimates = Vec::new();
         Operator::finish(&mut self.orientation, &mut estimates);
         self.feed(&mut estimates);
-        self.finish_after_orientation()
-    }
-
-    fn finish_after_orientation(mut self) -> Analysis {
         let mut detections = Vec::new();
         Operator::finish(&mut self.detector, &mut detections);
         self.detected(&mut detections);
@@ -289,61 +256,6 @@ impl Pipeline {
         self.analysis.detector = self.detector.counters;
         self.analysis.estimator = self.estimator.counters;
         self.analysis
-    }
-}
-
-/// The orientation filter of a [`Pipeline`] as a stage of its own, to run on the thread that
-/// reads the input ([`gait_io::stream_input_staged`]) as the orientation filter node runs beside
-/// the event detector's: the same estimates, handed over to [`Pipeline::push_oriented`].
-pub struct Orienting {
-    filter: OrientationEstimator,
-    samples: usize,
-    duration_s: f64,
-    estimates: Vec<Estimate>,
-}
-
-/// What [`Orienting`] hands over.
-#[derive(Debug, Clone, Copy)]
-pub enum Oriented {
-    /// Before the first sample's estimates: its stamp and axes.
-    Start {
-        stamp_ns: Option<u64>,
-        body_axes: bool,
-    },
-    Estimate(Estimate),
-}
-
-impl Orienting {
-    pub fn new(config: &AnalysisConfig) -> Self {
-        Orienting {
-            filter: OrientationEstimator::new(config.orientation.clone()),
-            samples: 0,
-            duration_s: 0.0,
-            estimates: Vec::new(),
-        }
-    }
-}
-
-impl Operator for Orienting {
-    type Input = gait_io::InputSample;
-    type Output = Oriented;
-
-    fn push(&mut self, s: gait_io::InputSample, out: &mut Vec<Oriented>) {
-        if self.samples == 0 {
-            out.push(Oriented::Start {
-                stamp_ns: s.stamp_ns,
-                body_axes: s.body_axes,
-            });
-        }
-        self.samples += 1;
-        self.duration_s = s.imu.t_s;
-        Operator::push(&mut self.filter, s.imu, &mut self.estimates);
-        out.extend(self.estimates.drain(..).map(Oriented::Estimate));
-    }
-
-    fn finish(&mut self, out: &mut Vec<Oriented>) {
-        Operator::finish(&mut self.filter, &mut self.estimates);
-        out.extend(self.estimates.drain(..).map(Oriented::Estimate));
     }
 }
 

@@ -504,42 +504,32 @@ pub fn stream_arrays(
     Ok(read)
 }
 
-/// [`stream_input`] with the reading (decompression, decoding, ordering) and `stage` on a thread
-/// of their own, handing `stage`'s outputs over in batches: the caller's work, the reading and
-/// the stage (the orientation filter) overlap on two cores. The caller sees what `stage` would
-/// give the samples of [`stream_input`] in the same order, and gets `stage` back at the end (its
-/// counters).
-pub fn stream_input_staged<S>(
+/// [`stream_input`] with the reading (decompression, decoding, ordering) on a thread of its own,
+/// handing samples over in batches: the caller's analysis and the reading overlap on two cores.
+/// The same samples in the same order as [`stream_input`].
+pub fn stream_input_threaded(
     path: &Path,
     options: &ReadOptions,
-    mut stage: S,
-    mut each: impl FnMut(S::Output),
-) -> anyhow::Result<(InputSummary, S)>
-where
-    S: gait_model::Operator<Input = InputSample> + Send + 'static,
-    S::Output: Send + 'static,
-{
+    mut each: impl FnMut(InputSample),
+) -> anyhow::Result<InputSummary> {
     const BATCH: usize = 4096;
-    let (tx, rx) = std::sync::mpsc::sync_channel::<Vec<S::Output>>(4);
+    let (tx, rx) = std::sync::mpsc::sync_channel::<Vec<InputSample>>(4);
     let (path, options) = (path.to_owned(), options.clone());
     let reader = std::thread::Builder::new()
         .name("gait-reader".into())
         .spawn(move || {
             let mut batch = Vec::with_capacity(BATCH);
             let summary = stream_input(&path, &options, |s| {
-                stage.push(s, &mut batch);
-                if batch.len() >= BATCH {
+                batch.push(s);
+                if batch.len() == BATCH {
                     // A closed channel means the caller stopped: nothing more to hand over.
                     let _ = tx.send(std::mem::replace(&mut batch, Vec::with_capacity(BATCH)));
                 }
             });
-            if summary.is_ok() {
-                stage.finish(&mut batch);
-            }
             if !batch.is_empty() {
                 let _ = tx.send(batch);
             }
-            summary.map(|summary| (summary, stage))
+            summary
         })?;
     for batch in rx {
         for s in batch {

@@ -14,7 +14,7 @@ pub use files::{
 };
 pub use input::{
     Arrays, Input, InputSample, InputSummary, ReadOptions, read_input, stream_arrays, stream_input,
-    stream_input_staged,
+    stream_input_threaded,
 };
 pub use recording::{
     Compression, MessageRef, RecordedMessage, Recording, RecordingError, RecordingWriter,
