@@ -210,23 +210,21 @@ pub fn stream_input(
             if schema != "gait.v1.ImuCalibrated" {
                 return Ok(());
             }
-            if let Some(device) = &options.device
-                && device_of(topic) != Some(device.as_str())
-            {
+            // The given unit's stream, else the first one met.
+            let wanted = options
+                .device
+                .as_deref()
+                .is_none_or(|device| device_of(topic) == Some(device))
+                && unit_topic.as_deref().is_none_or(|t| t == topic);
+            if !wanted {
+                // Looked up first: no string allocated for each of the other units' messages.
                 if !other_units.contains(topic) {
                     other_units.insert(topic.to_owned());
                 }
                 return Ok(());
             }
-            match &unit_topic {
-                None => unit_topic = Some(topic.to_owned()),
-                Some(t) if t != topic => {
-                    if !other_units.contains(topic) {
-                        other_units.insert(topic.to_owned());
-                    }
-                    return Ok(());
-                }
-                Some(_) => {}
+            if unit_topic.is_none() {
+                unit_topic = Some(topic.to_owned());
             }
             // Cleared in place: the header's strings keep their buffers (clearing the message
             // would drop the header and allocate its strings again for every sample). A message

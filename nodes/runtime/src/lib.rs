@@ -148,7 +148,6 @@ pub fn init_logging() {
         .try_init();
 }
 
-/// Ends a node's `main`: prints the error chain (not a backtrace) and sets the exit code.
 /// Runs an executable's async `main` on a new runtime and sets the exit code from its result.
 /// The runtime's end is not awaited past a second: a Zenoh open stopped while it retried
 /// still holds a thread, which would keep the process from exiting.
@@ -167,6 +166,7 @@ pub fn block_on_main(
     exit_code(result)
 }
 
+/// Ends a node's `main`: prints the error chain (not a backtrace) and sets the exit code.
 pub fn exit_code(result: anyhow::Result<()>) -> std::process::ExitCode {
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,
