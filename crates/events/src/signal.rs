@@ -81,6 +81,50 @@ pub fn smooth_at(x: &[f64], k: &Kernel, i: usize) -> f64 {
     dot(&x[lo..hi], w) / w.iter().sum::<f64>()
 }
 
+/// The sum of the weights that [`smooth_at`] divides by at index `i` of an array of `n`
+/// samples: the kernel's total inside, the part of it over samples that exist near the ends.
+fn norm_at(k: &Kernel, n: usize, i: usize) -> f64 {
+    let h = k.half;
+    if i >= h && i + h < n {
+        return k.total;
+    }
+    let lo = i.saturating_sub(h);
+    let hi = (i + h + 1).min(n);
+    k.weights[lo + h - i..hi + h - i].iter().sum::<f64>()
+}
+
+/// [`smooth_into`] for arrays that are mostly cut by their ends (a detector's short frames,
+/// smoothed over and over with a kernel as wide as they are): the renormalising sums, a
+/// sequential sum per value, are kept per kernel and array length, so each frame costs its
+/// dot products only. The values are [`smooth_at`]'s to the bit.
+#[derive(Debug, Default)]
+pub struct FrameSmoother {
+    norms: std::collections::HashMap<(u64, usize), Vec<f64>>,
+}
+
+impl FrameSmoother {
+    /// A detector's frames have a few lengths; anything more is dropped now and then.
+    const MAX_SHAPES: usize = 64;
+
+    pub fn smooth_into(&mut self, x: &[f64], k: &Kernel, out: &mut Vec<f64>) {
+        let n = x.len();
+        if self.norms.len() >= Self::MAX_SHAPES {
+            self.norms.clear();
+        }
+        let norms = self
+            .norms
+            .entry((k.sigma.to_bits(), n))
+            .or_insert_with(|| (0..n).map(|i| norm_at(k, n, i)).collect());
+        let h = k.half;
+        out.clear();
+        out.extend(norms.iter().enumerate().map(|(i, norm)| {
+            let lo = i.saturating_sub(h);
+            let hi = (i + h + 1).min(n);
+            dot(&x[lo..hi], &k.weights[lo + h - i..hi + h - i]) / norm
+        }));
+    }
+}
+
 /// Gaussian-smoothed copy of `x` with σ in samples (renormalised at the ends, as [`smooth_at`]).
 pub fn gaussian(x: &[f64], sigma: f64) -> Vec<f64> {
     if sigma <= 0.0 || x.is_empty() {
@@ -207,6 +251,38 @@ mod tests {
             .collect();
         let s = gaussian(&alternating, 3.0);
         assert!(s[10..90].iter().all(|v| v.abs() < 1e-3));
+    }
+
+    /// The frame smoother's values are smooth_at's to the bit, whatever the frame's length
+    /// against the kernel's, and whatever lengths came before.
+    #[test]
+    fn frame_smoothing_is_smooth_at_to_the_bit() {
+        let x: Vec<f64> = (0..200)
+            .map(|i| (i as f64 * 0.37).sin() * 3.1 + (i as f64 * 0.011).cos())
+            .collect();
+        let mut smoother = FrameSmoother::default();
+        let mut out = Vec::new();
+        for sigma in [0.5, 1.25, 7.5, 30.0] {
+            let k = Kernel::new(sigma);
+            for (from, n) in [
+                (0, 75),
+                (3, 74),
+                (10, 75),
+                (0, 1),
+                (5, 2),
+                (0, 200),
+                (40, 76),
+            ] {
+                let frame = &x[from..from + n];
+                smoother.smooth_into(frame, &k, &mut out);
+                let expected: Vec<u64> =
+                    (0..n).map(|i| smooth_at(frame, &k, i).to_bits()).collect();
+                let got: Vec<u64> = out.iter().map(|v| v.to_bits()).collect();
+                assert_eq!(got, expected, "σ {sigma}, {n} samples from {from}");
+            }
+        }
+        smoother.smooth_into(&[], &Kernel::new(2.0), &mut out);
+        assert!(out.is_empty());
     }
 
     #[test]

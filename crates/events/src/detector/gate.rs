@@ -25,6 +25,7 @@ pub(super) struct Gate {
     base: usize,
     turn: Smoothed,
     scratch: (Vec<f64>, Vec<f64>),
+    frames: signal::FrameSmoother,
 }
 
 impl Gate {
@@ -119,8 +120,9 @@ impl Gate {
         // Over the frame alone (renormalised at its ends), as the band was first defined.
         let frame = &self.av[a - self.base..b - self.base];
         let (lo, trend) = (&mut self.scratch.0, &mut self.scratch.1);
-        signal::smooth_into(frame, &kernels.get(lo_sigma), lo);
-        signal::smooth_into(frame, &kernels.get(trend_sigma), trend);
+        self.frames.smooth_into(frame, &kernels.get(lo_sigma), lo);
+        self.frames
+            .smooth_into(frame, &kernels.get(trend_sigma), trend);
         for (l, t) in lo.iter_mut().zip(trend.iter()) {
             *l -= t;
         }
