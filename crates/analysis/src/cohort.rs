@@ -150,7 +150,8 @@ pub fn run(args: &AnalyzeArgs, config: &AnalysisConfig, out: &Path) -> anyhow::R
         out.join(SESSIONS).display()
     );
     if !failed.is_empty() {
-        print!("{text}");
+        // The failure is the exit code whether or not anyone still reads standard output.
+        let _ = gait_io::print(&text);
         bail!(
             "{} of {} inputs could not be analysed (their rows in {} say why)",
             failed.len(),

@@ -46,13 +46,72 @@ pub fn write_output(
     write: impl FnOnce(&mut dyn Write) -> anyhow::Result<()>,
 ) -> anyhow::Result<()> {
     if is_stdio(path) {
-        let stdout = std::io::stdout();
-        let mut out = std::io::BufWriter::new(stdout.lock());
-        write(&mut out)?;
-        out.flush().context("cannot write to standard output")?;
-        return Ok(());
+        let mut out = Stdout {
+            out: std::io::BufWriter::new(std::io::stdout().lock()),
+            closed: false,
+        };
+        let written = write(&mut out).and_then(|()| Ok(out.flush()?));
+        return match written {
+            Err(_) if out.closed => Err(StdoutClosed.into()),
+            Err(e) => Err(e.context("cannot write to standard output")),
+            Ok(()) => Ok(()),
+        };
     }
     write_atomically_with(path, write)
+}
+
+/// Standard output went away: the reader of the pipe quit (`| head` does once it has its
+/// lines). Nothing was lost that anyone reads; the command ends quietly with success, as
+/// ripgrep does, instead of `print!`'s panic.
+#[derive(Debug, thiserror::Error)]
+#[error("standard output was closed by its reader")]
+pub struct StdoutClosed;
+
+/// Whether `e` is (or was caused by) [`StdoutClosed`].
+pub fn is_stdout_closed(e: &anyhow::Error) -> bool {
+    e.chain().any(|c| c.is::<StdoutClosed>())
+}
+
+/// Writes `text` to standard output; a closed pipe is [`StdoutClosed`], not a panic.
+pub fn print(text: &str) -> anyhow::Result<()> {
+    let mut out = Stdout {
+        out: std::io::stdout().lock(),
+        closed: false,
+    };
+    match out.write_all(text.as_bytes()).and_then(|()| out.flush()) {
+        Err(_) if out.closed => Err(StdoutClosed.into()),
+        Err(e) => Err(anyhow::Error::new(e).context("cannot write to standard output")),
+        Ok(()) => Ok(()),
+    }
+}
+
+/// Standard output that remembers a closed pipe, whatever error type the writer above it
+/// (JSON, CSV) turns the broken pipe into.
+struct Stdout<W> {
+    out: W,
+    closed: bool,
+}
+
+impl<W: Write> Stdout<W> {
+    fn watch<T>(&mut self, r: std::io::Result<T>) -> std::io::Result<T> {
+        if r.as_ref()
+            .is_err_and(|e| e.kind() == std::io::ErrorKind::BrokenPipe)
+        {
+            self.closed = true;
+        }
+        r
+    }
+}
+
+impl<W: Write> Write for Stdout<W> {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        let r = self.out.write(buf);
+        self.watch(r)
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        let r = self.out.flush();
+        self.watch(r)
+    }
 }
 
 /// Refuses an output that is one of the command's inputs (the same file under any name or link),

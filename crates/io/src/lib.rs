@@ -10,7 +10,8 @@ pub mod scan;
 
 pub use csv::{CsvError, CsvReader, CsvSample, OutOfRange};
 pub use files::{
-    is_stdio, refuse_overwriting_inputs, write_atomically, write_atomically_with, write_output,
+    StdoutClosed, is_stdio, is_stdout_closed, print, refuse_overwriting_inputs, write_atomically,
+    write_atomically_with, write_output,
 };
 pub use input::{
     Arrays, Input, InputSample, InputSummary, ReadOptions, read_input, stream_arrays, stream_input,

@@ -87,7 +87,7 @@ pub async fn run(args: FoxgloveBridgeArgs) -> anyhow::Result<()> {
     tracing::info!(
         "Foxglove WebSocket server on ws://{public} (open it in Foxglove: Open connection → Foxglove WebSocket; subprotocols foxglove.sdk.v1 and foxglove.websocket.v1)"
     );
-    println!("foxglove: ws://{public}");
+    gait_runtime::print_line(&format!("foxglove: ws://{public}"));
     let _status = node.start_status().await?;
     let (tx, mut rx) = tokio::sync::mpsc::channel::<zenoh::sample::Sample>(16 * 1024);
     let mut subscribers = Vec::new();

@@ -55,14 +55,15 @@ pub fn run(args: &InfoArgs) -> anyhow::Result<()> {
     let metadata = recording.metadata()?;
     if args.json {
         let out = serde_json::json!({ "file": args.file, "topics": topics, "metadata": metadata });
-        println!("{}", serde_json::to_string_pretty(&out)?);
-        return Ok(());
+        return gait_io::print(&format!("{}\n", serde_json::to_string_pretty(&out)?));
     }
     let total: u64 = topics.values().map(|t| t.messages).sum();
-    println!("{}: {total} messages", args.file.display());
+    use std::fmt::Write;
+    let mut text = format!("{}: {total} messages\n", args.file.display());
     for (topic, t) in &topics {
         let span = (t.last_log_time_ns.saturating_sub(t.first_log_time_ns)) as f64 * 1e-9;
-        println!(
+        writeln!(
+            text,
             "  {topic:<40} {:<26} {:>9} msgs  {span:>9.2} s{}",
             t.schema,
             t.messages,
@@ -71,10 +72,10 @@ pub fn run(args: &InfoArgs) -> anyhow::Result<()> {
             } else {
                 String::new()
             }
-        );
+        )?;
     }
     for (name, values) in &metadata {
-        println!("  metadata `{name}`:");
+        writeln!(text, "  metadata `{name}`:")?;
         for (k, v) in values {
             let v = if v.len() > 60 {
                 format!(
@@ -85,11 +86,13 @@ pub fn run(args: &InfoArgs) -> anyhow::Result<()> {
             } else {
                 v.clone()
             };
-            println!("    {k} = {v}");
+            writeln!(text, "    {k} = {v}")?;
         }
     }
+    // Undecodable messages fail the command whether or not anyone still reads its output.
+    let printed = gait_io::print(&text);
     if topics.values().any(|t| t.undecodable > 0) {
         anyhow::bail!("some messages do not decode with the schema embedded in the file");
     }
-    Ok(())
+    printed
 }

@@ -176,8 +176,7 @@ async fn run(cli: Cli) -> anyhow::Result<()> {
             let results =
                 tokio::task::spawn_blocking(move || gait_analysis::orientation::evaluate(&args))
                     .await??;
-            print!("{}", gait_analysis::orientation::format_table(&results));
-            Ok(())
+            gait_io::print(&gait_analysis::orientation::format_table(&results))
         }
         Command::Analyze(args) => {
             // With the JSON on standard output, the table goes to standard error.
@@ -187,13 +186,13 @@ async fn run(cli: Cli) -> anyhow::Result<()> {
             if json_on_stdout {
                 eprint!("{table}");
             } else {
-                print!("{table}");
+                gait_io::print(&table)?;
             }
             Ok(())
         }
         Command::Sessions(args) => {
             let listing = tokio::task::spawn_blocking(move || gait_catalogue::run(&args)).await??;
-            print!("{}", listing.table);
+            gait_io::print(&listing.table)?;
             for w in &listing.warnings {
                 eprintln!("{w}");
             }
@@ -208,8 +207,7 @@ async fn run(cli: Cli) -> anyhow::Result<()> {
         Command::AnalyzeEval(args) => {
             let results =
                 tokio::task::spawn_blocking(move || gait_analysis::eval::evaluate(&args)).await??;
-            print!("{}", gait_analysis::eval::format_table(&results));
-            Ok(())
+            gait_io::print(&gait_analysis::eval::format_table(&results))
         }
         Command::Bridge(args) => gait_serial_bridge::node::run(args).await,
         Command::Sim(args) => {
@@ -222,10 +220,11 @@ async fn run(cli: Cli) -> anyhow::Result<()> {
 fn schema(name: Option<String>, output: Option<PathBuf>) -> anyhow::Result<()> {
     let Some(name) = name else {
         let pool = gait_schemas::pool()?;
-        for message in pool.all_messages() {
-            println!("{}", message.full_name());
-        }
-        return Ok(());
+        let names: String = pool
+            .all_messages()
+            .map(|m| format!("{}\n", m.full_name()))
+            .collect();
+        return gait_io::print(&names);
     };
     let bytes = gait_schemas::schema_for(&name)?;
     let output = output.unwrap_or_else(|| PathBuf::from(format!("{name}.fds.bin")));
@@ -249,7 +248,13 @@ fn default_recovered(input: &std::path::Path) -> PathBuf {
 fn main() -> ExitCode {
     gait_runtime::init_logging();
     let cli = Cli::parse();
-    gait_runtime::block_on_main(run(cli))
+    // A reader that quits early (`gait info FILE | head`) is not a failure.
+    gait_runtime::block_on_main(async {
+        match run(cli).await {
+            Err(e) if gait_io::is_stdout_closed(&e) => Ok(()),
+            result => result,
+        }
+    })
 }
 
 #[cfg(test)]

@@ -264,7 +264,7 @@ pub async fn run(args: LaunchArgs) -> anyhow::Result<()> {
         if !problems.is_empty() {
             bail!("{}: {}", args.file.display(), problems.join("\n  "));
         }
-        println!(
+        gait_runtime::print_line(&format!(
             "{}: OK — {} node(s): {}",
             args.file.display(),
             launch.nodes.len(),
@@ -275,7 +275,7 @@ pub async fn run(args: LaunchArgs) -> anyhow::Result<()> {
                 .map(|(n, b)| format!("{} ({})", n.id, b.display()))
                 .collect::<Vec<_>>()
                 .join(", ")
-        );
+        ));
         return Ok(());
     }
     let launch_file = std::fs::canonicalize(&args.file).unwrap_or_else(|_| args.file.clone());
@@ -573,7 +573,7 @@ async fn prefix_lines(id: String, stream: impl tokio::io::AsyncRead + Unpin, std
         if stderr {
             eprintln!("[{id}] {line}");
         } else {
-            println!("[{id}] {line}");
+            gait_runtime::print_line(&format!("[{id}] {line}"));
         }
     }
 }

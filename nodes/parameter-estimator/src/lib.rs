@@ -123,14 +123,14 @@ impl ParameterEstimatorNode {
         for o in outputs.drain(..) {
             match o {
                 Output::Step(s) => {
-                    println!(
+                    gait_runtime::print_line(&format!(
                         "step {:>4} {:<5} {:>5.2} m {:>5.2} s ({:.0} steps/min)",
                         s.index,
                         format!("{:?}", s.side).to_lowercase(),
                         s.length_m,
                         s.duration_s,
                         60.0 / s.duration_s
-                    );
+                    ));
                     self.open_steps.push(s);
                     let m = StepMessage {
                         header: header(s.end_s, &self.device),
@@ -175,7 +175,7 @@ impl ParameterEstimatorNode {
                     self.open_strides.retain(|s| s.bout != b.index);
                 }
                 Output::Bout(b) => {
-                    println!(
+                    gait_runtime::print_line(&format!(
                         "bout {}: {} steps in {:.1} s, cadence {:.1} steps/min, speed {:.2} m/s, stride length {:.2} m",
                         b.index,
                         b.n_steps,
@@ -183,7 +183,7 @@ impl ParameterEstimatorNode {
                         b.cadence_steps_per_min,
                         b.walking_speed_mps,
                         b.stride_length_m.mean
-                    );
+                    ));
                     let (steps, strides) = (
                         self.open_steps
                             .iter()
@@ -343,7 +343,7 @@ impl NodeOperator for ParameterEstimatorNode {
         self.send(&mut outputs, out)?;
         self.totals.turns = self.turns;
         if self.totals.bouts() > 0 {
-            println!("\n{}", self.totals.table());
+            gait_runtime::print_line(&format!("\n{}", self.totals.table()));
         }
         Ok(())
     }

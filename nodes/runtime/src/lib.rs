@@ -166,6 +166,14 @@ pub fn block_on_main(
     exit_code(result)
 }
 
+/// A line of a node's log on standard output. Nothing is lost if no one reads it any more (the
+/// reader of the pipe quit): the node's data path goes on, where `println!` would panic.
+pub fn print_line(line: &str) {
+    use std::io::Write;
+    let mut out = std::io::stdout().lock();
+    let _ = writeln!(out, "{line}").and_then(|()| out.flush());
+}
+
 /// Ends a node's `main`: prints the error chain (not a backtrace) and sets the exit code.
 pub fn exit_code(result: anyhow::Result<()>) -> std::process::ExitCode {
     match result {

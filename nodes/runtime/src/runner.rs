@@ -254,7 +254,7 @@ pub fn print_wiring(node: &str, inputs: &[(String, String)], outputs: &[(String,
     };
     let description =
         serde_json::json!({"node": node, "inputs": list(inputs), "outputs": list(outputs)});
-    println!("{description}");
+    crate::print_line(&description.to_string());
 }
 
 async fn publish(out: &mut Outbox, publishers: &[RawPublisher]) -> Result<(), BusError> {

@@ -543,6 +543,53 @@ fn pipes_carry_the_same_results_as_files() {
     );
 }
 
+/// A reader that quits early (`gait info FILE | head`, here a pipe closed before the command
+/// writes) ends the command quietly with success, as ripgrep does: no panic, no backtrace. A
+/// command that fails for its own reason still fails.
+#[test]
+fn a_closed_pipe_is_not_a_failure() {
+    use std::process::{Command, Stdio};
+    let dir = tempfile::tempdir().unwrap();
+    let recording = repo().join("recordings/lab-walk.mcap");
+    let r = recording.to_string_lossy().into_owned();
+    let csv = repo().join("recordings/lab-walk.imu.csv");
+    let c = csv.to_string_lossy().into_owned();
+    let sessions = dir.path().join("sessions");
+    std::fs::create_dir(&sessions).unwrap();
+    std::fs::copy(&recording, sessions.join("a.mcap")).unwrap();
+    let s = sessions.to_string_lossy().into_owned();
+    let closed = |args: &[&str]| {
+        let mut child = Command::new(bin("gait"))
+            .args(args)
+            .stdin(Stdio::null())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        // The only reader goes away before anything is written.
+        drop(child.stdout.take());
+        child.wait_with_output().unwrap()
+    };
+    for args in [
+        vec!["info", r.as_str()],
+        vec!["info", r.as_str(), "--json"],
+        vec!["analyze", c.as_str()],
+        vec!["analyze", c.as_str(), "--json", "-"],
+        vec!["orientation", c.as_str(), "--csv", "-"],
+        vec!["sessions", s.as_str()],
+        vec!["schema"],
+    ] {
+        let out = closed(&args);
+        let said = text(&out);
+        assert!(!said.contains("panicked"), "gait {args:?}: {said}");
+        assert!(out.status.success(), "gait {args:?}: {said}");
+    }
+    // Its own failure is still one: a leg length that is not one.
+    let out = closed(&["analyze", c.as_str(), "--json", "-", "--leg-length", "-1"]);
+    assert!(!out.status.success(), "{}", text(&out));
+    assert!(!text(&out).contains("panicked"), "{}", text(&out));
+}
+
 /// The bundled recording rewritten in 8-KiB chunks (a live recording is chunked by time).
 fn chunked_recording(path: &std::path::Path) -> u64 {
     let source = gait_io::Recording::open(&repo().join("recordings/lab-walk.mcap")).unwrap();
