@@ -122,7 +122,11 @@ pub struct ImportSummary {
     pub skipped_out_of_range: u64,
     pub first_out_of_range: Option<gait_io::OutOfRange>,
     pub duration_s: f64,
+    /// From the median interval between samples: a pause in the recording does not lower it.
     pub sampling_rate_hz: f64,
+    /// Intervals longer than 1.5 sampling periods, and the longest of them (s).
+    pub gaps: u64,
+    pub longest_gap_s: f64,
     pub output: Option<PathBuf>,
 }
 
@@ -133,6 +137,13 @@ impl std::fmt::Display for ImportSummary {
             "{} samples, {:.2} s at {:.2} Hz",
             self.samples, self.duration_s, self.sampling_rate_hz
         )?;
+        if self.gaps > 0 {
+            write!(
+                f,
+                "; {} gap(s) in the time stamps, the longest {:.2} s",
+                self.gaps, self.longest_gap_s
+            )?;
+        }
         if self.skipped_non_finite > 0 {
             write!(
                 f,
@@ -210,20 +221,52 @@ struct Stats {
     samples: u64,
     first_t: Option<f64>,
     last_t: f64,
+    /// The first intervals between samples, whose median is the sampling period; then the
+    /// intervals longer than 1.5 of it (memory stays bounded for a file of any length).
+    intervals: Vec<f64>,
+    period: Option<f64>,
+    later_gaps: u64,
+    later_longest_gap: f64,
 }
 
 impl Stats {
+    /// Intervals the sampling period is the median of.
+    const PERIOD_FROM: usize = 1000;
+
     fn new() -> Self {
         Stats {
             samples: 0,
             first_t: None,
             last_t: 0.0,
+            intervals: Vec::new(),
+            period: None,
+            later_gaps: 0,
+            later_longest_gap: 0.0,
         }
     }
     fn add(&mut self, m: &ImuCalibrated, start_ns: u64) {
         let t = m
             .stamp_ns()
             .map_or(0.0, |ns| ns.saturating_sub(start_ns) as f64 * 1e-9);
+        self.add_time(t);
+    }
+    fn add_time(&mut self, t: f64) {
+        if self.first_t.is_some() {
+            let dt = t - self.last_t;
+            match self.period {
+                Some(period) if dt > 1.5 * period => {
+                    self.later_gaps += 1;
+                    self.later_longest_gap = self.later_longest_gap.max(dt);
+                }
+                Some(_) => {}
+                None => {
+                    self.intervals.push(dt);
+                    if self.intervals.len() == Self::PERIOD_FROM {
+                        self.period = Some(median(&self.intervals));
+                    }
+                }
+            }
+        }
         self.first_t.get_or_insert(t);
         self.last_t = t;
         self.samples += 1;
@@ -234,20 +277,32 @@ impl Stats {
         output: Option<PathBuf>,
     ) -> ImportSummary {
         let duration_s = self.last_t - self.first_t.unwrap_or(0.0);
+        let period = self
+            .period
+            .or_else(|| (!self.intervals.is_empty()).then(|| median(&self.intervals)));
+        let first_gaps = || {
+            self.intervals
+                .iter()
+                .filter(move |&&dt| period.is_some_and(|p| dt > 1.5 * p))
+        };
         ImportSummary {
             samples: self.samples,
             skipped_non_finite: reader.skipped_non_finite,
             skipped_out_of_range: reader.skipped_out_of_range,
             first_out_of_range: reader.first_out_of_range,
             duration_s,
-            sampling_rate_hz: if self.samples > 1 && duration_s > 0.0 {
-                (self.samples - 1) as f64 / duration_s
-            } else {
-                0.0
-            },
+            sampling_rate_hz: period.filter(|p| *p > 0.0).map_or(0.0, |p| 1.0 / p),
+            gaps: self.later_gaps + first_gaps().count() as u64,
+            longest_gap_s: first_gaps().copied().fold(self.later_longest_gap, f64::max),
             output,
         }
     }
+}
+
+fn median(values: &[f64]) -> f64 {
+    let mut sorted = values.to_vec();
+    sorted.sort_by(f64::total_cmp);
+    sorted[sorted.len() / 2]
 }
 
 /// Writes the CSV as a recording. On any error the partial output is removed.
@@ -306,6 +361,7 @@ pub fn import_to_mcap(
         "sampling_rate_hz".to_owned(),
         format!("{:.3}", summary.sampling_rate_hz),
     );
+    session.insert("time_gaps".to_owned(), summary.gaps.to_string());
     session.insert(
         "axes".to_owned(),
         args.axes
@@ -351,4 +407,44 @@ async fn publish(args: &ImportArgs, start_ns: u64) -> anyhow::Result<ImportSumma
     tokio::time::sleep(std::time::Duration::from_millis(500)).await;
     let _ = node.close().await;
     Ok(stats.summary(&reader, None))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn summary_of(times: impl IntoIterator<Item = f64>) -> ImportSummary {
+        let mut stats = Stats::new();
+        for t in times {
+            stats.add_time(t);
+        }
+        let reader = gait_io::CsvReader::new(std::io::Cursor::new(
+            "t_s,acc_x_mps2,acc_y_mps2,acc_z_mps2,gyr_x_rads,gyr_y_rads,gyr_z_rads\n",
+        ))
+        .unwrap();
+        stats.summary(&reader, None)
+    }
+
+    /// A pause (a day, here) is reported as a gap; the rate stays the sampling's, not the
+    /// samples over the whole span (0.014 Hz for this file before).
+    #[test]
+    fn the_rate_is_the_sampling_s_and_a_pause_is_a_gap() {
+        let before = (0..1000).map(|i| i as f64 * 0.01);
+        let after = (0..1500).map(|i| 86_400.0 + i as f64 * 0.01);
+        let s = summary_of(before.chain(after));
+        assert!((s.sampling_rate_hz - 100.0).abs() < 1e-6, "{s}");
+        assert_eq!(s.gaps, 1, "{s}");
+        assert!((s.longest_gap_s - (86_400.0 - 9.99)).abs() < 1e-6, "{s}");
+        assert!(
+            s.to_string()
+                .contains("1 gap(s) in the time stamps, the longest 86390.01 s")
+        );
+        // A gap among the first intervals (before the period is known) counts as well.
+        let s = summary_of((0..50).map(|i| i as f64 * 0.01).chain([3.0, 3.01, 3.02]));
+        assert_eq!((s.gaps, s.sampling_rate_hz.round()), (1, 100.0), "{s}");
+        // Regular sampling: no gap.
+        let s = summary_of((0..5000).map(|i| i as f64 / 238.0));
+        assert_eq!(s.gaps, 0);
+        assert!((s.sampling_rate_hz - 238.0).abs() < 1e-6);
+    }
 }
