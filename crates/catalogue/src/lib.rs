@@ -9,6 +9,9 @@ use rusqlite::{Connection, params};
 
 pub const DATABASE: &str = ".gait-catalogue.sqlite";
 
+/// The index's layout (SQLite's user_version): 2 has a row per unit of a file.
+const LAYOUT: i64 = 2;
+
 #[derive(clap::Args, Debug, Clone)]
 pub struct SessionsArgs {
     /// Folder of recordings (searched recursively)
@@ -51,6 +54,9 @@ pub struct Session {
     pub messages: u64,
     pub steps: u64,
     pub bouts: u64,
+    /// Units whose IMU streams the file holds: a lab's one recording of several patients' units
+    /// is one session per unit (`device` is the unit, the counts are its own).
+    pub units_in_file: u64,
 }
 
 fn open(path: &Path) -> anyhow::Result<Connection> {
@@ -60,14 +66,24 @@ fn open(path: &Path) -> anyhow::Result<Connection> {
             path.display()
         )
     })?;
-    db.execute_batch(
-        "CREATE TABLE IF NOT EXISTS recordings (
-            file TEXT PRIMARY KEY, size INTEGER NOT NULL, mtime_ns INTEGER NOT NULL,
+    // An index of an older layout is rebuilt: the recordings stay the truth.
+    let version: i64 = db
+        .query_row("PRAGMA user_version", [], |r| r.get(0))
+        .unwrap_or(0);
+    let layout = if version == LAYOUT {
+        String::new()
+    } else {
+        format!("DROP TABLE IF EXISTS recordings; PRAGMA user_version = {LAYOUT};")
+    };
+    db.execute_batch(&format!(
+        "{layout}
+        CREATE TABLE IF NOT EXISTS recordings (
+            file TEXT NOT NULL, size INTEGER NOT NULL, mtime_ns INTEGER NOT NULL,
             start_time TEXT NOT NULL, duration_s REAL NOT NULL, device TEXT NOT NULL,
             subject TEXT NOT NULL, protocol TEXT NOT NULL, notes TEXT NOT NULL, leg_length_m REAL,
             session_id TEXT NOT NULL, messages INTEGER NOT NULL, steps INTEGER NOT NULL,
-            bouts INTEGER NOT NULL);",
-    )
+            bouts INTEGER NOT NULL, units_in_file INTEGER NOT NULL, PRIMARY KEY (file, device));",
+    ))
     .with_context(|| {
         format!(
             "{} is not a gait catalogue (delete it: it is rebuilt from the recordings)",
@@ -96,18 +112,65 @@ fn recordings(dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
     Ok(out)
 }
 
-/// What the catalogue keeps of one recording.
-pub fn read_session(path: &Path, file: &str) -> anyhow::Result<Session> {
+/// The unit of a topic `gait/<unit>/…` that carries an IMU stream.
+fn imu_unit(topic: &str) -> Option<&str> {
+    let rest = topic.strip_prefix("gait/")?;
+    let (unit, stream) = rest.split_once('/')?;
+    matches!(stream, "imu/raw" | "imu/calibrated").then_some(unit)
+}
+
+/// What the catalogue keeps of one recording: a session per unit whose IMU stream it holds
+/// (one, or the file's own if it holds none).
+pub fn read_sessions(path: &Path, file: &str) -> anyhow::Result<Vec<Session>> {
     let rec = gait_io::Recording::open(path)?;
     let summary = rec.verify()?;
+    let units: std::collections::BTreeSet<String> = summary
+        .channels
+        .values()
+        .filter_map(|c| imu_unit(&c.topic).map(str::to_owned))
+        .collect();
+    let whole = read_session(&rec, &summary, file, None)?;
+    if units.len() < 2 {
+        let device = if whole.device.is_empty() {
+            units.into_iter().next().unwrap_or_default()
+        } else {
+            whole.device.clone()
+        };
+        return Ok(vec![Session {
+            device,
+            units_in_file: 1,
+            ..whole
+        }]);
+    }
+    units
+        .iter()
+        .map(|unit| {
+            let mut s = read_session(&rec, &summary, file, Some(unit))?;
+            s.units_in_file = units.len() as u64;
+            Ok(s)
+        })
+        .collect()
+}
+
+/// One session of a recording: the whole file's, or `unit`'s (its device, its streams' counts).
+fn read_session(
+    rec: &gait_io::Recording,
+    summary: &gait_io::scan::Summary,
+    file: &str,
+    unit: Option<&str>,
+) -> anyhow::Result<Session> {
     let meta = rec.metadata()?;
     let session = meta.get("session").cloned().unwrap_or_default();
     let stats = summary.stats.clone().unwrap_or_default();
+    let prefix = unit.map(|u| format!("gait/{u}/"));
     let count = |suffix: &str| -> u64 {
         summary
             .channels
             .iter()
-            .filter(|(_, c)| c.topic.ends_with(suffix))
+            .filter(|(_, c)| {
+                c.topic.ends_with(suffix)
+                    && prefix.as_deref().is_none_or(|p| c.topic.starts_with(p))
+            })
             .map(|(id, _)| stats.channel_message_counts.get(id).copied().unwrap_or(0))
             .sum()
     };
@@ -121,15 +184,23 @@ pub fn read_session(path: &Path, file: &str) -> anyhow::Result<Session> {
             .message_end_time
             .saturating_sub(stats.message_start_time) as f64
             * 1e-9,
-        device: session.get("device_id").cloned().unwrap_or_default(),
+        device: unit.map_or_else(
+            || session.get("device_id").cloned().unwrap_or_default(),
+            str::to_owned,
+        ),
         subject: session.get("subject").cloned().unwrap_or_default(),
         protocol: session.get("protocol").cloned().unwrap_or_default(),
         notes: session.get("notes").cloned().unwrap_or_default(),
         leg_length_m: session.get("leg_length_m").and_then(|v| v.parse().ok()),
         session_id: session.get("session_id").cloned().unwrap_or_default(),
-        messages: stats.message_count,
+        messages: if unit.is_some() {
+            count("")
+        } else {
+            stats.message_count
+        },
         steps: count("/steps"),
         bouts: count("/bouts"),
+        units_in_file: 1,
     })
 }
 
@@ -164,13 +235,17 @@ pub fn refresh(dir: &Path, database: &Path) -> anyhow::Result<(usize, usize, Vec
         if unchanged {
             continue;
         }
-        match read_session(path, &file) {
-            Ok(s) => {
-                tx.execute(
-                    "INSERT OR REPLACE INTO recordings VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, ?14)",
-                    params![s.file, size, mtime, s.start_time, s.duration_s, s.device, s.subject, s.protocol, s.notes,
-                        s.leg_length_m, s.session_id, s.messages as i64, s.steps as i64, s.bouts as i64],
-                )?;
+        match read_sessions(path, &file) {
+            Ok(sessions) => {
+                tx.execute("DELETE FROM recordings WHERE file = ?1", params![file])?;
+                for s in sessions {
+                    tx.execute(
+                        "INSERT INTO recordings VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, ?14, ?15)",
+                        params![s.file, size, mtime, s.start_time, s.duration_s, s.device, s.subject, s.protocol, s.notes,
+                            s.leg_length_m, s.session_id, s.messages as i64, s.steps as i64, s.bouts as i64,
+                            s.units_in_file as i64],
+                    )?;
+                }
                 read += 1;
             }
             Err(e) => {
@@ -180,7 +255,7 @@ pub fn refresh(dir: &Path, database: &Path) -> anyhow::Result<(usize, usize, Vec
         }
     }
     let known: Vec<String> = {
-        let mut st = tx.prepare("SELECT file FROM recordings")?;
+        let mut st = tx.prepare("SELECT DISTINCT file FROM recordings")?;
         st.query_map([], |r| r.get(0))?.collect::<Result<_, _>>()?
     };
     let mut dropped = 0;
@@ -213,11 +288,11 @@ pub fn query(args: &SessionsArgs) -> anyhow::Result<Vec<Session>> {
         .map(|s| day(s, "--until"))
         .transpose()?;
     let mut st = db.prepare(
-        "SELECT file, start_time, duration_s, device, subject, protocol, notes, leg_length_m, session_id, messages, steps, bouts
+        "SELECT file, start_time, duration_s, device, subject, protocol, notes, leg_length_m, session_id, messages, steps, bouts, units_in_file
          FROM recordings
          WHERE (?1 IS NULL OR subject = ?1) AND (?2 IS NULL OR protocol = ?2) AND (?3 IS NULL OR device = ?3)
            AND (?4 IS NULL OR substr(start_time, 1, 10) >= ?4) AND (?5 IS NULL OR substr(start_time, 1, 10) <= ?5)
-         ORDER BY start_time, file",
+         ORDER BY start_time, file, device",
     )?;
     let rows = st.query_map(
         params![args.subject, args.protocol, args.device, since, until],
@@ -235,6 +310,7 @@ pub fn query(args: &SessionsArgs) -> anyhow::Result<Vec<Session>> {
                 messages: r.get::<_, i64>(9)? as u64,
                 steps: r.get::<_, i64>(10)? as u64,
                 bouts: r.get::<_, i64>(11)? as u64,
+                units_in_file: r.get::<_, i64>(12)? as u64,
             })
         },
     )?;

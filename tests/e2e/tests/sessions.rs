@@ -127,3 +127,101 @@ fn a_name_is_not_a_subject_code() {
         "would identify a patient",
     );
 }
+
+/// A lab's one recording of several units (one recorder for the lab, `device:` per bridge) is
+/// one session per unit, each found by its device with its own counts; an index of the older
+/// layout (a row per file) is rebuilt, not refused.
+#[test]
+fn a_lab_recording_is_a_session_per_unit() {
+    let dir = tempfile::tempdir().unwrap();
+    // The older layout, as an earlier version left it.
+    std::fs::write(dir.path().join(".gait-catalogue.sqlite"), b"").unwrap();
+    let old = std::process::Command::new("python3")
+        .arg("-c")
+        .arg(format!(
+            "import sqlite3; db = sqlite3.connect({:?}); db.execute('CREATE TABLE recordings (file TEXT PRIMARY KEY, size INTEGER NOT NULL)'); db.commit()",
+            dir.path().join(".gait-catalogue.sqlite").to_string_lossy()
+        ))
+        .status()
+        .unwrap();
+    assert!(old.success());
+    let mut w =
+        RecordingWriter::create(&dir.path().join("lab.mcap"), &WriterOptions::default()).unwrap();
+    let meta: BTreeMap<String, String> = [
+        ("device_id", "lab"),
+        ("protocol", "10MWT"),
+        ("start_time", "2024-03-01T10:00:00+00:00"),
+    ]
+    .iter()
+    .map(|(k, v)| (k.to_string(), v.to_string()))
+    .collect();
+    w.write_metadata("session", meta).unwrap();
+    let t0 = 1_700_000_000_000_000_000u64;
+    for (unit, samples, steps) in [("lb01", 10u64, 0u64), ("lb02", 20, 3), ("lb03", 5, 1)] {
+        for i in 0..samples {
+            let t = t0 + i * 10_000_000;
+            let topic = format!("gait/{unit}/imu/calibrated");
+            w.write(&topic, "gait.v1.ImuCalibrated", i as u32, t, t, &[])
+                .unwrap();
+        }
+        for i in 0..steps {
+            let t = t0 + i * 500_000_000;
+            let topic = format!("gait/{unit}/steps");
+            w.write(&topic, "gait.v1.Step", i as u32, t, t, &[])
+                .unwrap();
+        }
+    }
+    w.write(
+        "gait/lab/status/launcher",
+        "gait.v1.NodeStatus",
+        0,
+        t0,
+        t0,
+        &[],
+    )
+    .unwrap();
+    w.finish().unwrap();
+    let all = sessions(dir.path(), &[]);
+    let rows = all.as_array().unwrap();
+    let units: Vec<(&str, u64, u64, u64)> = rows
+        .iter()
+        .map(|r| {
+            (
+                r["device"].as_str().unwrap(),
+                r["messages"].as_u64().unwrap(),
+                r["steps"].as_u64().unwrap(),
+                r["units_in_file"].as_u64().unwrap(),
+            )
+        })
+        .collect();
+    assert_eq!(
+        units,
+        [("lb01", 10, 0, 3), ("lb02", 23, 3, 3), ("lb03", 6, 1, 3)],
+        "{all}"
+    );
+    assert!(
+        rows.iter()
+            .all(|r| r["file"] == "lab.mcap" && r["protocol"] == "10MWT")
+    );
+    let lb02 = sessions(dir.path(), &["--device", "lb02"]);
+    assert_eq!(lb02.as_array().unwrap().len(), 1);
+    assert_eq!(lb02[0]["steps"], 3);
+    // The file's own device names no unit's session.
+    assert!(
+        sessions(dir.path(), &["--device", "lab"])
+            .as_array()
+            .unwrap()
+            .is_empty()
+    );
+    // A one-unit recording stays one session under its session's device.
+    recording(&dir.path().join("one.mcap"), &[("device_id", "lb07")]);
+    let one = sessions(dir.path(), &["--device", "lb07"]);
+    assert_eq!(one.as_array().unwrap().len(), 1, "{one}");
+    assert_eq!(
+        (
+            one[0]["messages"].as_u64(),
+            one[0]["units_in_file"].as_u64()
+        ),
+        (Some(10), Some(1))
+    );
+}
