@@ -50,6 +50,17 @@ pub fn check(path: &Path) -> anyhow::Result<(LaunchFile, Vec<PathBuf>)> {
             )),
         }
     }
+    for node in &launch.nodes {
+        if let Some(config) = &node.zenoh_config
+            && let Err(e) = zenoh::Config::from_file(config)
+        {
+            missing.push(format!(
+                "node `{}`: zenoh_config {}: {e}",
+                node.id,
+                config.display()
+            ));
+        }
+    }
     if !missing.is_empty() {
         bail!("{}: {}", path.display(), missing.join("\n  "));
     }
@@ -513,6 +524,17 @@ fn spawn(
     index: usize,
     events: &mpsc::UnboundedSender<Event>,
 ) -> anyhow::Result<u32> {
+    // The node's own config (its own login in a secured lab), else the router's.
+    let config = match &node.zenoh_config {
+        Some(path) => Some(std::fs::canonicalize(path).with_context(|| {
+            format!(
+                "node `{}`: cannot read its Zenoh config {}",
+                node.id,
+                path.display()
+            )
+        })?),
+        None => bus.config.clone(),
+    };
     let mut command = Command::new(bin);
     command
         .args(node.command_args())
@@ -520,7 +542,7 @@ fn spawn(
         .env("GAIT_ZENOH_CONNECT", &bus.connect)
         .env_remove("GAIT_ZENOH_LISTEN")
         .env_remove("GAIT_ZENOH_CONFIG")
-        .envs(bus.config.iter().map(|c| ("GAIT_ZENOH_CONFIG", c)))
+        .envs(config.iter().map(|c| ("GAIT_ZENOH_CONFIG", c)))
         .env(
             "GAIT_DEVICE",
             node.device.as_deref().unwrap_or(&launch.device),

@@ -14,6 +14,9 @@
 //!     args: [recordings/lab-walk.mcap]
 //!     on_exit: shutdown              # when it finishes, stop the whole graph
 //! ```
+//!
+//! A node may log in with a Zenoh config of its own (`zenoh_config: FILE`) instead of the
+//! router's: launch/lab.yaml gives its recorder the one login that reads every stream.
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
@@ -125,6 +128,12 @@ pub struct NodeSpec {
     /// The streams the node writes, under its device.
     #[serde(default)]
     pub outputs: Option<Vec<String>>,
+    /// A Zenoh config of the node's own instead of the router's (relative to where you launch
+    /// from): in a secured lab its own user and password, so that the router's access control
+    /// tells it from the rest of the graph (launch/zenoh/lab.json5 lets only the recorder read
+    /// everything).
+    #[serde(default)]
+    pub zenoh_config: Option<PathBuf>,
 }
 
 fn default_max_restarts() -> u32 {

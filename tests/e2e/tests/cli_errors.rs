@@ -254,6 +254,14 @@ fn launch_check_finds_a_broken_graph() {
         "name: x\nnodes:\n  - id: orientation\n    bin: gait-orientation-filter\n    outputs: [orientation]\n",
     );
     assert_clean_failure(&out, "declares outputs");
+    // A node's own Zenoh config that is not there.
+    let out = check(
+        "name: x\nnodes:\n  - id: recorder\n    bin: gait-recorder\n    zenoh_config: /nonexistent/recorder.json5\n",
+    );
+    assert_clean_failure(
+        &out,
+        "node `recorder`: zenoh_config /nonexistent/recorder.json5",
+    );
 }
 
 #[test]
@@ -262,6 +270,7 @@ fn bundled_launch_files_are_valid() {
         "launch/replay.yaml",
         "launch/import.yaml",
         "launch/demo.yaml",
+        "launch/lab.yaml",
     ] {
         let out = gait(&["launch", "--check", name]);
         assert!(out.status.success(), "{name}: {}", text(&out));
