@@ -109,6 +109,7 @@ pub struct NodeSpec {
     pub restart: Restart,
     #[serde(default = "default_max_restarts")]
     pub max_restarts: u32,
+    /// Seconds between a node's exit and its restart (default 0.2).
     #[serde(default = "default_restart_delay")]
     pub restart_delay_s: f64,
     #[serde(default)]
@@ -139,8 +140,11 @@ pub struct NodeSpec {
 fn default_max_restarts() -> u32 {
     5
 }
+/// Short, so that a killed node costs under a second of its stream (release build, kill -9 of the
+/// orientation filter in a live graph: its orientation was missing 1.26 s with a 1-s delay, 0.46 s
+/// with this); `max_restarts` bounds a node that keeps failing.
 fn default_restart_delay() -> f64 {
-    1.0
+    0.2
 }
 fn default_true() -> bool {
     true
