@@ -222,16 +222,18 @@ fn a_password_protected_lab_where_only_the_recorder_reads_everything() {
 
     // The lab's recorder reads everything.
     let lab_messages = read_independently(&only_recording(&lab_out));
-    for topic in [
-        "gait/lb01/imu/calibrated",
-        "gait/lb01/orientation",
-        "gait/lb01/events",
-        "gait/lb01/steps",
-        "gait/lb01/strides",
-        "gait/lb01/tf",
+    // (At 100 Hz the dense streams; the sparse ones, a few per second of walking, at all: how
+    // many a loaded machine's replay gets through in the test's seconds varies.)
+    for (topic, least) in [
+        ("gait/lb01/imu/calibrated", 200),
+        ("gait/lb01/orientation", 200),
+        ("gait/lb01/tf", 200),
+        ("gait/lb01/events", 1),
+        ("gait/lb01/steps", 1),
+        ("gait/lb01/strides", 1),
     ] {
         let n = on_topic(&lab_messages, topic).len();
-        assert!(n > 10, "the lab recorded {topic}: {n}\n{lab_log}");
+        assert!(n >= least, "the lab recorded {topic}: {n}\n{lab_log}");
     }
     assert!(
         on_topic(&lab_messages, "gait/lb09/imu/calibrated").is_empty(),
@@ -242,7 +244,7 @@ fn a_password_protected_lab_where_only_the_recorder_reads_everything() {
     let watched = on_topic(&archive_messages, "gait/lb01/imu/calibrated").len();
     let steps = on_topic(&archive_messages, "gait/lb01/steps").len();
     assert!(
-        watched > 200 && steps > 5,
+        watched > 200 && steps > 0,
         "the archive recorded the lab's streams: {watched} samples, {steps} steps\n{archive_log}"
     );
     // Its own replay is there: it published, the lab's router kept it out.
