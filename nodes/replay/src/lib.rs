@@ -310,12 +310,32 @@ pub async fn run(args: ReplayArgs) -> anyhow::Result<ReplayOutcome> {
             break;
         }
     }
-    // Give the transmit queue time to drain before the session closes.
-    tokio::time::sleep(Duration::from_millis(1000)).await;
+    // What was put may still wait in the transmit queue (at full speed, behind a slow
+    // subscriber): closing the session now would drop it. A query goes to the router behind
+    // every message put before it, and its answer comes once the router has taken them all.
+    flushed(&node.session, &args.device, &args.name).await;
+    tokio::time::sleep(Duration::from_millis(300)).await;
     drop(status);
     drop(publishers);
     let _ = node.close().await;
     Ok(outcome)
+}
+
+/// Waits until the router has taken every message put before now (the answer to a query sent
+/// behind them), at most a minute (a router that does not answer queries).
+async fn flushed(session: &zenoh::Session, device: &str, name: &str) {
+    let key = gait_schemas::topics::status_key(device, &format!("{name}/flush"));
+    let wait = async {
+        if let Ok(replies) = session.get(key).timeout(Duration::from_secs(60)).await {
+            while replies.recv_async().await.is_ok() {}
+        }
+    };
+    if tokio::time::timeout(Duration::from_secs(61), wait)
+        .await
+        .is_err()
+    {
+        tracing::warn!("the router did not say it had taken every message replayed");
+    }
 }
 
 /// Messages a reader keeps in hand to put them in log-time order (a recording's messages are
