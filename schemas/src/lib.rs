@@ -148,6 +148,7 @@ stamped!(
     v1::NoiseModel,
     v1::Orientation,
     v1::GaitEvent,
+    v1::Progress,
     v1::Turn,
     v1::Step,
     v1::Stride,

@@ -73,6 +73,8 @@ pub const EVENTS: Topic<v1::GaitEvent> = Topic::new("events");
 /// Initial contacts within a second, provisional until a final one on `events` names them
 /// (event detector).
 pub const EARLY_EVENTS: Topic<v1::GaitEvent> = Topic::new("events/early");
+/// How far the event detector has decided its input (every 0.5 s of stream time).
+pub const EVENTS_PROGRESS: Topic<v1::Progress> = Topic::new("events/progress");
 /// Turns (event detector).
 pub const TURNS: Topic<v1::Turn> = Topic::new("turns");
 /// Steps, strides and walking bouts (parameter estimator).
@@ -91,6 +93,7 @@ pub fn all() -> Vec<(&'static str, String)> {
         (TF.stream(), TF.schema()),
         (EVENTS.stream(), EVENTS.schema()),
         (EARLY_EVENTS.stream(), EARLY_EVENTS.schema()),
+        (EVENTS_PROGRESS.stream(), EVENTS_PROGRESS.schema()),
         (TURNS.stream(), TURNS.schema()),
         (STEPS.stream(), STEPS.schema()),
         (STRIDES.stream(), STRIDES.schema()),

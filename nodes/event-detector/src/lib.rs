@@ -1,5 +1,6 @@
 //! The event-detector node: `orientation` → `events` (initial and final contacts with their
-//! side), `events/early` (initial contacts within a second, provisional) and `turns`. The
+//! side), `events/early` (initial contacts within a second, provisional), `turns` and
+//! `events/progress` (how far the input is decided, for a node that merges the events with it). The
 //! method is `gait_events::detector`'s, the early contacts `gait_events::early`'s.
 use gait_events::{
     Detection, DetectorParams, EarlyContacts, EventDetector, GaitEvent, MotionSample,
@@ -9,11 +10,14 @@ use gait_model::{EventKind, Side};
 use gait_runtime::{Counters, NodeOperator, Outbox, Wiring};
 use gait_schemas::Stamped;
 use gait_schemas::time::timestamp_from_ns;
-use gait_schemas::topics::{EARLY_EVENTS, EVENTS, ORIENTATION, TURNS};
+use gait_schemas::topics::{EARLY_EVENTS, EVENTS, EVENTS_PROGRESS, ORIENTATION, TURNS};
 use gait_schemas::v1::{
-    GaitEvent as GaitEventMessage, GaitEventType, Header, Orientation, Side as SideMessage,
-    Turn as TurnMessage,
+    GaitEvent as GaitEventMessage, GaitEventType, Header, Orientation, Progress,
+    Side as SideMessage, Turn as TurnMessage,
 };
+
+/// Stream time between two progress messages.
+const PROGRESS_EVERY_NS: u64 = 500_000_000;
 
 /// The event detector has no options of its own (its parameters are the validated defaults).
 #[derive(clap::Args, Debug, Clone)]
@@ -57,6 +61,11 @@ pub struct EventDetectorNode {
     unstamped: u64,
     detections: Vec<Detection>,
     early_contacts: Vec<GaitEvent>,
+    /// The stamp of the last sample read, and of the last progress message sent.
+    last_ns: Option<u64>,
+    progress_sent_ns: Option<u64>,
+    /// Messages sent on `events` (the progress says which ones it follows).
+    events_sent: u64,
 }
 
 /// The message of a contact (`early` on `events/early`; `revises_early_index` on a final one).
@@ -103,7 +112,8 @@ impl EventDetectorNode {
             match d {
                 Detection::Event(e) => {
                     let revises = self.early.revise(&e).confirms.unwrap_or(0);
-                    out.send(EVENTS, event_message(&e, header(e.t_s), false, revises))?
+                    out.send(EVENTS, event_message(&e, header(e.t_s), false, revises))?;
+                    self.events_sent += 1;
                 }
                 Detection::Turn(t) => out.send(
                     TURNS,
@@ -120,13 +130,41 @@ impl EventDetectorNode {
         }
         Ok(())
     }
+
+    /// Says how far the input is decided (after the events it decided there).
+    fn progress(&mut self, out: &mut Outbox, force: bool) -> anyhow::Result<()> {
+        let Some(ns) = self.last_ns else {
+            return Ok(());
+        };
+        let due = self
+            .progress_sent_ns
+            .is_none_or(|sent| ns >= sent.saturating_add(PROGRESS_EVERY_NS));
+        if due || (force && self.progress_sent_ns != Some(ns)) {
+            self.progress_sent_ns = Some(ns);
+            let header = Some(Header {
+                stamp: Some(timestamp_from_ns(ns)),
+                seq: 0,
+                device_id: self.device.clone(),
+                frame_id: String::new(),
+            });
+            let events_before = self.events_sent;
+            out.send(
+                EVENTS_PROGRESS,
+                Progress {
+                    header,
+                    events_before,
+                },
+            )?;
+        }
+        Ok(())
+    }
 }
 
 impl NodeOperator for EventDetectorNode {
     type Args = EventDetectorArgs;
     type Input = Orientation;
     const NAME: &'static str = "event-detector";
-    const ABOUT: &'static str = "gait/<device>/orientation -> gait/<device>/events (contacts, side), gait/<device>/events/early (within a second, provisional) and gait/<device>/turns";
+    const ABOUT: &'static str = "gait/<device>/orientation -> gait/<device>/events (contacts, side), gait/<device>/events/early (within a second, provisional), gait/<device>/turns and gait/<device>/events/progress (how far it has decided)";
 
     fn new(_args: EventDetectorArgs, device: &str) -> anyhow::Result<Self> {
         Ok(EventDetectorNode {
@@ -137,6 +175,9 @@ impl NodeOperator for EventDetectorNode {
             unstamped: 0,
             detections: Vec::new(),
             early_contacts: Vec::new(),
+            last_ns: None,
+            progress_sent_ns: None,
+            events_sent: 0,
         })
     }
 
@@ -146,6 +187,7 @@ impl NodeOperator for EventDetectorNode {
             .output(EVENTS)
             .output(EARLY_EVENTS)
             .output(TURNS)
+            .output(EVENTS_PROGRESS)
     }
 
     fn push(&mut self, m: Orientation, out: &mut Outbox) -> anyhow::Result<()> {
@@ -173,7 +215,9 @@ impl NodeOperator for EventDetectorNode {
         let sample = motion_sample(&m, t_s);
         self.early.push(sample, &mut self.early_contacts);
         self.core.push_into(sample, &mut self.detections);
-        self.send(out)
+        self.send(out)?;
+        self.last_ns = Some(self.last_ns.map_or(ns, |l| l.max(ns)));
+        self.progress(out, false)
     }
 
     fn finish(&mut self, out: &mut Outbox) -> anyhow::Result<()> {
@@ -181,7 +225,7 @@ impl NodeOperator for EventDetectorNode {
         self.detections.extend(self.core.finish());
         self.send(out)?;
         self.early.close();
-        Ok(())
+        self.progress(out, true)
     }
 
     fn report(&self, status: &Counters) {

@@ -1,6 +1,9 @@
 //! The parameter-estimator node: `orientation` + `events` → `steps`, `strides` and `bouts`
 //! (when a bout ends), each as soon as its last contact is known; prints each step and the
 //! session's table at the end. The method is `gait_parameters::estimator`'s.
+//! The two inputs are merged in time ([`merge`]): a replay at full speed gives what real time does.
+mod merge;
+
 use gait_event_detector::{motion_sample, ns_at, side_message};
 use gait_model::{EventKind, GaitEvent, Operator, Side, Stat};
 use gait_parameters::estimator::{
@@ -9,9 +12,9 @@ use gait_parameters::estimator::{
 use gait_runtime::{Counters, NodeOperator, Outbox, Wiring};
 use gait_schemas::Stamped;
 use gait_schemas::time::timestamp_from_ns;
-use gait_schemas::topics::{BOUTS, EVENTS, ORIENTATION, STEPS, STRIDES, TURNS};
+use gait_schemas::topics::{BOUTS, EVENTS, EVENTS_PROGRESS, ORIENTATION, STEPS, STRIDES, TURNS};
 use gait_schemas::v1::{
-    CycleCurve, GaitEvent as GaitEventMessage, GaitEventType, Header, Orientation,
+    CycleCurve, GaitEvent as GaitEventMessage, GaitEventType, Header, Orientation, Progress,
     Side as SideMessage, Statistic, Step as StepMessage, Stride as StrideMessage, Turn,
     WalkingBout,
 };
@@ -39,6 +42,7 @@ pub enum Input {
     Sample(Orientation),
     Event(GaitEventMessage),
     Turn(Turn),
+    Progress(Progress),
 }
 
 pub struct ParameterEstimatorNode {
@@ -57,6 +61,9 @@ pub struct ParameterEstimatorNode {
     unstamped: u64,
     /// Events older than the first sample, skipped (after a restart of this node).
     events_before_samples: u64,
+    /// The samples and the events in the order the detector saw them.
+    merge: merge::TimeMerge,
+    merged: Vec<EstimatorInput>,
     outputs: Vec<Output>,
 }
 
@@ -106,6 +113,21 @@ impl ParameterEstimatorNode {
             decided_at_s: 0.0,
             side_confidence: f64::from(m.confidence),
         })
+    }
+
+    /// The merged inputs through the core, and what it completed out.
+    fn run_core(
+        &mut self,
+        merged: &mut Vec<EstimatorInput>,
+        out: &mut Outbox,
+    ) -> anyhow::Result<()> {
+        let mut outputs = std::mem::take(&mut self.outputs);
+        for input in merged.drain(..) {
+            Operator::push(&mut self.core, input, &mut outputs);
+        }
+        let sent = self.send(&mut outputs, out);
+        self.outputs = outputs;
+        sent
     }
 
     fn send(&mut self, outputs: &mut Vec<Output>, out: &mut Outbox) -> anyhow::Result<()> {
@@ -261,8 +283,7 @@ impl NodeOperator for ParameterEstimatorNode {
     type Args = ParameterEstimatorArgs;
     type Input = Input;
     const NAME: &'static str = "parameter-estimator";
-    const ABOUT: &'static str =
-        "gait/<device>/orientation + events -> gait/<device>/steps, strides and walking bouts";
+    const ABOUT: &'static str = "gait/<device>/orientation + events (merged in time by events/progress) -> gait/<device>/steps, strides and walking bouts";
 
     fn new(args: ParameterEstimatorArgs, device: &str) -> anyhow::Result<Self> {
         anyhow::ensure!(
@@ -285,6 +306,8 @@ impl NodeOperator for ParameterEstimatorNode {
             t0_ns: None,
             unstamped: 0,
             events_before_samples: 0,
+            merge: merge::TimeMerge::new(),
+            merged: Vec::new(),
             outputs: Vec::new(),
         })
     }
@@ -294,50 +317,52 @@ impl NodeOperator for ParameterEstimatorNode {
             .input(ORIENTATION, Input::Sample)
             .input(EVENTS, Input::Event)
             .input(TURNS, Input::Turn)
+            .input(EVENTS_PROGRESS, Input::Progress)
             .output(STEPS)
             .output(STRIDES)
             .output(BOUTS)
     }
 
     fn push(&mut self, input: Input, out: &mut Outbox) -> anyhow::Result<()> {
-        let core_input = match input {
-            Input::Turn(_) => {
-                self.turns += 1;
-                return Ok(());
-            }
-            Input::Sample(m) => {
-                let Some(ns) = m.stamp_ns() else {
-                    self.unstamped += 1;
-                    return Ok(());
-                };
-                let t0 = *self.t0_ns.get_or_insert(ns);
-                EstimatorInput::Sample(self.sample(&m, ns, t0))
-            }
-            Input::Event(m) => {
-                let Some(ns) = m.stamp_ns() else {
-                    self.unstamped += 1;
-                    return Ok(());
-                };
+        let mut merged = std::mem::take(&mut self.merged);
+        match input {
+            Input::Turn(_) => self.turns += 1,
+            Input::Sample(m) => match m.stamp_ns() {
+                Some(ns) => {
+                    let t0 = *self.t0_ns.get_or_insert(ns);
+                    self.merge.sample(self.sample(&m, ns, t0), &mut merged);
+                }
+                None => self.unstamped += 1,
+            },
+            Input::Event(m) => match (m.stamp_ns(), self.t0_ns) {
+                (None, _) => self.unstamped += 1,
                 // An event before any sample has nothing to be measured on.
-                let Some(t0) = self.t0_ns else {
-                    self.events_before_samples += 1;
-                    return Ok(());
-                };
-                let Some(e) = Self::event(&m, ns, t0) else {
-                    self.events_before_samples += u64::from(ns < t0);
-                    return Ok(());
-                };
-                EstimatorInput::Event(e)
+                (Some(_), None) => self.events_before_samples += 1,
+                (Some(ns), Some(t0)) => match Self::event(&m, ns, t0) {
+                    Some(e) => {
+                        let decided_at_s = e.t_s + m.detection_latency_s;
+                        let seq = m.header.as_ref().map_or(0, |h| h.seq);
+                        self.merge.event(e, decided_at_s, seq, &mut merged);
+                    }
+                    None => self.events_before_samples += u64::from(ns < t0),
+                },
+            },
+            Input::Progress(m) => {
+                if let (Some(ns), Some(t0)) = (m.stamp_ns(), self.t0_ns) {
+                    let t_s = ns.saturating_sub(t0) as f64 * 1e-9;
+                    self.merge.progress(t_s, m.events_before, &mut merged);
+                }
             }
-        };
-        let mut outputs = std::mem::take(&mut self.outputs);
-        Operator::push(&mut self.core, core_input, &mut outputs);
-        let sent = self.send(&mut outputs, out);
-        self.outputs = outputs;
+        }
+        let sent = self.run_core(&mut merged, out);
+        self.merged = merged;
         sent
     }
 
     fn finish(&mut self, out: &mut Outbox) -> anyhow::Result<()> {
+        let mut merged = Vec::new();
+        self.merge.finish(&mut merged);
+        self.run_core(&mut merged, out)?;
         let mut outputs = Vec::new();
         Operator::finish(&mut self.core, &mut outputs);
         self.send(&mut outputs, out)?;
@@ -360,5 +385,7 @@ impl NodeOperator for ParameterEstimatorNode {
         status.set("unstamped_messages", self.unstamped as f64);
         status.set("events_before_samples", self.events_before_samples as f64);
         status.set("detector_restarts", c.detector_restarts as f64);
+        status.set("held_samples", self.merge.held() as f64);
+        status.set("released_unmerged", self.merge.released_unmerged as f64);
     }
 }

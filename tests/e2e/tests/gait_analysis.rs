@@ -250,6 +250,162 @@ fn live_graph_gives_the_offline_analysis() {
     assert!(share >= 0.6, "{share}");
 }
 
+/// Half an hour of daily activities (mobgap-lab's three Test11 trials, four times over), its
+/// IMU CSV and recording.
+fn long_recording(dir: &Path) -> Option<std::path::PathBuf> {
+    let data = shared_data("mobgap-lab")?;
+    let (mut csv_text, mut offset) = (String::new(), 0.0);
+    for _ in 0..4 {
+        for trial in ["HA-001", "HA-002", "MS-001"] {
+            let (header, rows) = csv_rows(&data.join(format!("{trial}_Test11_Trial1.imu.csv")));
+            if csv_text.is_empty() {
+                csv_text = format!("{header}\n");
+            }
+            for row in &rows {
+                let values: Vec<String> = row[1..].iter().map(|v| v.to_string()).collect();
+                csv_text += &format!("{:.2},{}\n", row[0] + offset, values.join(","));
+            }
+            offset += rows.last().map_or(0.0, |r| r[0]) + 0.01;
+        }
+    }
+    let csv = dir.join("long.imu.csv");
+    std::fs::write(&csv, csv_text).unwrap();
+    let mcap = dir.join("long.mcap");
+    let output = gait(&[
+        "import",
+        &csv.to_string_lossy(),
+        "-o",
+        &mcap.to_string_lossy(),
+        "--axes",
+        AXES,
+    ]);
+    assert!(output.status.success(), "{}", text(&output));
+    Some(mcap)
+}
+
+/// The recorded launch's steps of the bouts it reported (a left-out bout's steps were sent before
+/// it was judged): (end, length), the end in seconds from `t0`.
+fn reported_steps(out: &Path, t0: f64) -> Vec<(f64, f64)> {
+    let messages = read_independently(&only_recording(out));
+    let bouts: Vec<u64> = on_topic(&messages, "gait/lb01/bouts")
+        .iter()
+        .map(|m| {
+            gait_schemas::v1::WalkingBout::decode(m.data.as_slice())
+                .unwrap()
+                .bout_index
+        })
+        .collect();
+    on_topic(&messages, "gait/lb01/steps")
+        .iter()
+        .map(|m| Step::decode(m.data.as_slice()).unwrap())
+        .filter(|s| bouts.contains(&s.bout_index))
+        .map(|s| {
+            let end = s.end_ic.unwrap();
+            (
+                end.seconds as f64 + end.nanos as f64 * 1e-9 - t0,
+                s.step_length_m,
+            )
+        })
+        .collect()
+}
+
+fn assert_same_steps(live: &[(f64, f64)], offline: &[(f64, f64)], what: &str) {
+    assert_eq!(live.len(), offline.len(), "steps {what} and offline");
+    for (l, o) in live.iter().zip(offline) {
+        assert!((l.0 - o.0).abs() < 1e-5, "{what} {l:?} offline {o:?}");
+        assert!((l.1 - o.1).abs() < 1e-9, "{what} {l:?} offline {o:?}");
+    }
+}
+
+#[test]
+fn events_that_come_minutes_after_their_samples_give_the_offline_steps() {
+    // Replayed as fast as it goes, the orientation reaches the parameter estimator straight
+    // from the filter and the events through the detector: one path can run ahead by minutes of
+    // the stream (every queue on the way fills). The estimator holds the samples until the
+    // detector's progress says it has read them; before it did, it measured the events on
+    // samples it had let go, or dropped them as late (of an hour's 1312 steps, 88 in a release
+    // build, 19 in a debug one; of this half hour's 902, 6 to 67 when it happened, load
+    // permitting). First the live graph at full speed…
+    let dir = tempfile::tempdir().unwrap();
+    let Some(recording) = long_recording(dir.path()) else {
+        return;
+    };
+    let out = dir.path().join("out");
+    let graph = |out: &Path, recording: &Path, nodes: &str| {
+        let launch = write_launch(
+            dir.path(),
+            free_port(),
+            &format!(
+                "  - id: recorder\n    bin: gait-recorder\n    params: {{ output: '{}' }}\n  - id: parameters\n    bin: gait-parameter-estimator\n{nodes}  - id: replay\n    bin: gait-replay\n    args: ['{}', '--all']\n    params: {{ rate: 0 }}\n    on_exit: shutdown\n",
+                out.display(),
+                recording.display()
+            ),
+        );
+        let output = gait(&["launch", &launch.to_string_lossy()]);
+        assert!(output.status.success(), "{}", text(&output));
+    };
+    graph(
+        &out,
+        &recording,
+        "  - id: events\n    bin: gait-event-detector\n  - id: orientation\n    bin: gait-orientation-filter\n",
+    );
+    let offline = analyze_json(&[&recording.to_string_lossy()], dir.path());
+    let t0 = offline["time_origin_s"].as_f64().unwrap();
+    let offline_steps: Vec<(f64, f64)> = offline["steps"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|s| {
+            (
+                s["end_s"].as_f64().unwrap(),
+                s["length_m"].as_f64().unwrap(),
+            )
+        })
+        .collect();
+    assert!(offline_steps.len() > 800, "{}", offline_steps.len());
+    assert_same_steps(&reported_steps(&out, t0), &offline_steps, "live");
+    // …then, so that it does not depend on the machine's load, the same orientation, events and
+    // progress replayed to the estimator alone with the events and the progress a minute after
+    // the samples they were decided on (twice the time after which a bout is closed).
+    let messages = read_independently(&only_recording(&out));
+    let delayed = dir.path().join("delayed.mcap");
+    let mut w = gait_io::RecordingWriter::create(&delayed, &Default::default()).unwrap();
+    let mut all: Vec<(u64, &str, &str, &[u8])> = Vec::new();
+    // Each stream keeps its order (the events of one decision share its time).
+    let mut last = std::collections::HashMap::new();
+    for m in &messages {
+        let stamp = gait_schemas::v1::HeaderOnly::decode(m.data.as_slice())
+            .ok()
+            .and_then(|h| h.header)
+            .and_then(|h| h.stamp)
+            .and_then(|s| gait_schemas::time::ns_from_timestamp(&s));
+        let at = match (m.topic.as_str(), stamp) {
+            ("gait/lb01/orientation", Some(ns)) => ns,
+            ("gait/lb01/events", Some(ns)) => {
+                let e = GaitEvent::decode(m.data.as_slice()).unwrap();
+                ns + (e.detection_latency_s * 1e9) as u64 + 60_000_000_000
+            }
+            ("gait/lb01/events/progress", Some(ns)) => ns + 60_000_000_000,
+            _ => continue,
+        };
+        let at = at.max(*last.get(&m.topic).unwrap_or(&0));
+        last.insert(&m.topic, at);
+        all.push((at, &m.topic, &m.schema, &m.data));
+    }
+    all.sort_by_key(|m| m.0);
+    for (sequence, (t, topic, schema, data)) in all.into_iter().enumerate() {
+        w.write(topic, schema, sequence as u32, t, t, data).unwrap();
+    }
+    w.finish().unwrap();
+    let late = dir.path().join("late");
+    graph(&late, &delayed, "");
+    assert_same_steps(
+        &reported_steps(&late, t0),
+        &offline_steps,
+        "events a minute late",
+    );
+}
+
 #[test]
 fn the_json_and_csv_contract() {
     let dir = tempfile::tempdir().unwrap();
