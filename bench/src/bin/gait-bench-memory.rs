@@ -1,7 +1,8 @@
 //! `gait-bench-memory`: every node's resident memory over a long recording replayed through the
 //! analysis graph as fast as it goes (replay → orientation filter → event detector → parameter
 //! estimator, and the recorder of everything), sampled from /proc: flat, or growing with the
-//! hours?
+//! hours? And what was lost on the way: the gaps in every recorded stream's sequence numbers and
+//! the input gaps and drops every node's last status counts.
 //!
 //!     cargo build --release --workspace --bins
 //!     target/release/gait-bench-memory RECORDING.mcap [--every 5]
@@ -15,7 +16,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::Context;
 use clap::Parser;
-use gait_bench::graph;
+use gait_bench::{graph, read_recording};
 
 #[derive(Parser)]
 struct Cli {
@@ -35,17 +36,18 @@ fn main() -> anyhow::Result<()> {
     let recording = std::fs::canonicalize(&cli.recording)
         .with_context(|| format!("cannot open {}", cli.recording.display()))?;
     let dir = tempfile::tempdir()?;
+    let out = dir.path().join("out");
     let port = gait_bench::free_port()?;
     let launch = dir.path().join("launch.yaml");
     std::fs::write(
         &launch,
         format!(
             "name: memory\nrouter:\n  listen: [tcp/127.0.0.1:{port}]\nnodes:\n  - {{ id: recorder, bin: gait-recorder, params: {{ output: '{}' }} }}\n  - {{ id: parameter-estimator, bin: gait-parameter-estimator }}\n  - {{ id: event-detector, bin: gait-event-detector }}\n  - {{ id: orientation-filter, bin: gait-orientation-filter }}\n  - {{ id: replay, bin: gait-replay, args: ['{}'], params: {{ rate: 0 }}, on_exit: shutdown }}\n",
-            dir.path().join("out").display(),
+            out.display(),
             recording.display()
         ),
     )?;
-    std::fs::create_dir_all(dir.path().join("out"))?;
+    std::fs::create_dir_all(&out)?;
     let log = std::fs::File::create(dir.path().join("launch.log"))?;
     let started = Instant::now();
     let mut child = Command::new(&gait)
@@ -92,5 +94,20 @@ fn main() -> anyhow::Result<()> {
             s.len()
         );
     }
+    let rec = read_recording(&out)?;
+    let count = |stream: &str| rec.per_stream.get(stream).copied().unwrap_or(0);
+    println!(
+        "recorded: {} IMU samples, {} orientations, {} events, {} steps, {} bouts; loss: {} recorded-sequence gaps in {} messages; nodes' input gaps {} and drops {} ({} nodes' last status)",
+        count("imu/calibrated"),
+        count("orientation"),
+        count("events"),
+        count("steps"),
+        count("bouts"),
+        rec.gaps,
+        rec.messages,
+        rec.node_gaps,
+        rec.node_dropped,
+        rec.nodes_reporting
+    );
     Ok(())
 }

@@ -10,16 +10,13 @@
 //!
 //!     cargo build --release --workspace --bins
 //!     target/release/gait-bench-units [--units 1,8,16,32,64] [--seconds 60]
-use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, bail};
 use clap::Parser;
-use gait_bench::graph;
-use gait_schemas::v1::{Header, NodeStatus};
-use prost::Message;
+use gait_bench::{graph, read_recording};
 
 #[derive(Parser)]
 struct Cli {
@@ -35,13 +32,6 @@ struct Cli {
     /// Keep each run's files in this folder
     #[arg(long)]
     keep: Option<PathBuf>,
-}
-
-/// The first field of every gait message.
-#[derive(Clone, PartialEq, prost::Message)]
-struct HeaderOnly {
-    #[prost(message, optional, tag = "1")]
-    header: Option<Header>,
 }
 
 const ROLES: [&str; 6] = [
@@ -88,66 +78,6 @@ fn launch_file(dir: &Path, units: usize, seconds: f64, port: u16) -> String {
         );
     }
     y
-}
-
-#[derive(Default)]
-struct Recorded {
-    messages: u64,
-    gaps: u64,
-    per_stream: BTreeMap<String, u64>,
-    /// The recorder's log time minus the sample's stamp of the orientation messages, ms.
-    orientation_lag_ms: Vec<f64>,
-    node_gaps: u64,
-    node_dropped: u64,
-    nodes_reporting: usize,
-}
-
-fn read_recording(dir: &Path) -> anyhow::Result<Recorded> {
-    let mut files: Vec<PathBuf> = std::fs::read_dir(dir)?
-        .flatten()
-        .map(|e| e.path())
-        .filter(|p| p.extension().is_some_and(|x| x == "mcap"))
-        .collect();
-    files.sort();
-    let Some(file) = files.first() else {
-        bail!("no recording in {}", dir.display())
-    };
-    let recording = gait_io::Recording::open(file)?;
-    let mut r = Recorded::default();
-    let mut last_seq: BTreeMap<String, u64> = BTreeMap::new();
-    let mut last_status: BTreeMap<String, NodeStatus> = BTreeMap::new();
-    recording.visit(|m| {
-        r.messages += 1;
-        let stream = m.topic.splitn(3, '/').nth(2).unwrap_or("").to_owned();
-        *r.per_stream.entry(stream).or_default() += 1;
-        if m.schema == "gait.v1.NodeStatus" {
-            let s = NodeStatus::decode(m.data)?;
-            last_status.insert(m.topic.to_owned(), s);
-        }
-        let header = HeaderOnly::decode(m.data).ok().and_then(|h| h.header);
-        if m.topic.ends_with("/orientation")
-            && let Some(stamp) = header
-                .as_ref()
-                .and_then(|h| h.stamp.as_ref())
-                .and_then(gait_schemas::time::ns_from_timestamp)
-        {
-            r.orientation_lag_ms
-                .push((m.log_time as f64 - stamp as f64) * 1e-6);
-        }
-        if let Some(seq) = header.map(|h| h.seq)
-            && let Some(last) = last_seq.insert(m.topic.to_owned(), seq)
-            && seq > last + 1
-        {
-            r.gaps += seq - last - 1;
-        }
-        Ok(())
-    })?;
-    for s in last_status.values() {
-        r.node_gaps += s.sequence_gaps;
-        r.node_dropped += s.dropped;
-        r.nodes_reporting += 1;
-    }
-    Ok(r)
 }
 
 fn main() -> anyhow::Result<()> {
