@@ -14,10 +14,10 @@ use gait_model::GaitEvent;
 use gait_parameters::estimator::{EstimatorInput, PelvisSample};
 
 /// The most samples held for a detector that says nothing (none running, or a recording made
-/// before the progress stream): more than the queues on the way hold (a subscriber's inbox is
-/// 16 384 messages), so that a detector behind a full queue is waited for; beyond it the
+/// before the progress stream): more than the queues on the way hold (a subscriber's inbox,
+/// the runner's channel), so that a detector behind a full queue is waited for; beyond it the
 /// samples go on, counted.
-pub const MAX_HELD_SAMPLES: usize = 4 * 16_384;
+pub const MAX_HELD_SAMPLES: usize = 4 * gait_runtime::bus::INBOX_CAPACITY;
 /// The most events held waiting for their samples (an orientation stream that stopped), and
 /// progress messages waiting for their events (lost ones).
 pub const MAX_HELD_EVENTS: usize = 1024;
