@@ -177,6 +177,7 @@ async fn main() -> anyhow::Result<()> {
         flush_interval_ms: 500,
         session: None,
         meta: vec![],
+        unit_meta: vec![],
         launch_file: None,
         max_messages: Some(cli.messages),
         overwrite: true,

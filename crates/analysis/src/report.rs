@@ -610,12 +610,13 @@ pub fn render(
     Ok(page.into_string())
 }
 
-/// Session metadata of a recording (opaque codes only: the recorder refuses identifying keys).
-fn session_metadata(path: &Path) -> BTreeMap<String, String> {
+/// Session metadata of a recording, of `unit`'s session in a lab's recording of several (opaque
+/// codes only: the recorder refuses identifying keys).
+fn session_metadata(path: &Path, unit: Option<&str>) -> BTreeMap<String, String> {
     gait_io::Recording::open(path)
         .ok()
         .and_then(|r| r.metadata().ok())
-        .and_then(|m| m.get("session").cloned())
+        .map(|m| gait_io::unit_session(&m, unit))
         .unwrap_or_default()
 }
 
@@ -642,7 +643,7 @@ pub fn run(args: &ReportArgs) -> anyhow::Result<String> {
         };
         let analysis = analyze_file_with(input, &args.analyze.read_options(), &config, run)?;
         let meta = if input.extension().is_some_and(|e| e == "mcap") {
-            session_metadata(input)
+            session_metadata(input, args.analyze.device.as_deref())
         } else {
             BTreeMap::new()
         };

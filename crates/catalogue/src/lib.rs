@@ -2,6 +2,7 @@
 //! index (`DIR/.gait-catalogue.sqlite`) up to date with the files — new or changed files are
 //! read again (session metadata, time span, what was measured), vanished ones dropped — and then
 //! lists and filters from it. Deleting the database loses nothing.
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, bail};
@@ -129,40 +130,45 @@ pub fn read_sessions(path: &Path, file: &str) -> anyhow::Result<Vec<Session>> {
         .values()
         .filter_map(|c| imu_unit(&c.topic).map(str::to_owned))
         .collect();
-    let whole = read_session(&rec, &summary, file, None)?;
+    let meta = rec.metadata()?;
     if units.len() < 2 {
+        let whole = read_session(&meta, &summary, file, None, false)?;
         let device = if whole.device.is_empty() {
             units.into_iter().next().unwrap_or_default()
         } else {
-            whole.device.clone()
+            whole.device
         };
-        return Ok(vec![Session {
-            device,
-            units_in_file: 1,
-            ..whole
-        }]);
+        // The file's counts, with the unit's own metadata if the recorder was given any.
+        return Ok(vec![read_session(
+            &meta,
+            &summary,
+            file,
+            Some(&device),
+            false,
+        )?]);
     }
     units
         .iter()
         .map(|unit| {
-            let mut s = read_session(&rec, &summary, file, Some(unit))?;
+            let mut s = read_session(&meta, &summary, file, Some(unit), true)?;
             s.units_in_file = units.len() as u64;
             Ok(s)
         })
         .collect()
 }
 
-/// One session of a recording: the whole file's, or `unit`'s (its device, its streams' counts).
+/// One session of a recording: the whole file's, or `unit`'s (its device and its own metadata,
+/// `session/UNIT`, over the file's; its streams' counts only if `unit_counts`).
 fn read_session(
-    rec: &gait_io::Recording,
+    meta: &BTreeMap<String, BTreeMap<String, String>>,
     summary: &gait_io::scan::Summary,
     file: &str,
     unit: Option<&str>,
+    unit_counts: bool,
 ) -> anyhow::Result<Session> {
-    let meta = rec.metadata()?;
-    let session = meta.get("session").cloned().unwrap_or_default();
+    let session = gait_io::unit_session(meta, unit);
     let stats = summary.stats.clone().unwrap_or_default();
-    let prefix = unit.map(|u| format!("gait/{u}/"));
+    let prefix = unit.filter(|_| unit_counts).map(|u| format!("gait/{u}/"));
     let count = |suffix: &str| -> u64 {
         summary
             .channels
@@ -193,7 +199,7 @@ fn read_session(
         notes: session.get("notes").cloned().unwrap_or_default(),
         leg_length_m: session.get("leg_length_m").and_then(|v| v.parse().ok()),
         session_id: session.get("session_id").cloned().unwrap_or_default(),
-        messages: if unit.is_some() {
+        messages: if prefix.is_some() {
             count("")
         } else {
             stats.message_count

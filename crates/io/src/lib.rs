@@ -19,5 +19,5 @@ pub use input::{
 };
 pub use recording::{
     Compression, MessageRef, RecordedMessage, Recording, RecordingError, RecordingWriter,
-    Recovered, WriterOptions, part_path, recover,
+    Recovered, WriterOptions, part_path, recover, unit_session,
 };

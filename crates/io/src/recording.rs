@@ -425,6 +425,20 @@ impl Recording {
     }
 }
 
+/// The session metadata of a recording's `unit` (`None`: the file's): the recorder's `session`
+/// record with the unit's own (`session/UNIT`, from `--unit-meta`) over it, so a lab's one
+/// recording of several patients gives each unit its subject.
+pub fn unit_session(
+    metadata: &BTreeMap<String, BTreeMap<String, String>>,
+    unit: Option<&str>,
+) -> BTreeMap<String, String> {
+    let mut session = metadata.get("session").cloned().unwrap_or_default();
+    if let Some(own) = unit.and_then(|u| metadata.get(&format!("session/{u}"))) {
+        session.extend(own.iter().map(|(k, v)| (k.clone(), v.clone())));
+    }
+    session
+}
+
 /// A message as [`Recording::visit`] hands it over.
 #[derive(Debug, Clone, Copy)]
 pub struct MessageRef<'a> {

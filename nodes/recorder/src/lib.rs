@@ -50,6 +50,11 @@ pub struct RecordArgs {
     /// Session metadata KEY=VALUE, e.g. protocol=10MWT subject=S017 leg_length_m=0.92 (never a name)
     #[arg(long = "meta", value_parser = parse_key_value)]
     pub meta: Vec<(String, String)>,
+    /// Metadata of one unit of a lab's recording of several, UNIT:KEY=VALUE (e.g.
+    /// lb02:subject=S018; several separated by commas): stored as the unit's session
+    /// (`session/UNIT`), which the catalogue and the analysis of that unit read over the file's
+    #[arg(long = "unit-meta", value_parser = parse_unit_key_value, value_delimiter = ',')]
+    pub unit_meta: Vec<(String, (String, String))>,
     /// Launch file to store in the recording
     #[arg(long, env = "GAIT_LAUNCH_FILE")]
     pub launch_file: Option<PathBuf>,
@@ -90,6 +95,14 @@ fn parse_key_value(s: &str) -> Result<(String, String), String> {
         check_subject_code(v)?;
     }
     Ok((k.to_owned(), v.to_owned()))
+}
+
+fn parse_unit_key_value(s: &str) -> Result<(String, (String, String)), String> {
+    let (unit, kv) = s
+        .split_once(':')
+        .ok_or_else(|| format!("`{s}` is not UNIT:KEY=VALUE (e.g. lb02:subject=S018)"))?;
+    gait_runtime::keys::check_device_id(unit).map_err(|e| format!("`{unit}`: {e}"))?;
+    Ok((unit.to_owned(), parse_key_value(kv)?))
 }
 
 /// A subject code is opaque: 1–24 letters, digits, `-` or `_`, with at least one digit (S017,
@@ -345,6 +358,13 @@ fn write_start_metadata(writer: &mut RecordingWriter, args: &RecordArgs) -> anyh
         session.insert(k.clone(), v.clone());
     }
     writer.write_metadata("session", session)?;
+    let mut units: BTreeMap<&str, BTreeMap<String, String>> = BTreeMap::new();
+    for (unit, (k, v)) in &args.unit_meta {
+        units.entry(unit).or_default().insert(k.clone(), v.clone());
+    }
+    for (unit, meta) in units {
+        writer.write_metadata(&format!("session/{unit}"), meta)?;
+    }
     let mut software = BTreeMap::new();
     software.insert("name".to_owned(), "gait-lab".to_owned());
     software.insert("version".to_owned(), gait_runtime::VERSION.to_owned());
@@ -445,6 +465,18 @@ mod tests {
         assert!(parse_key_value("subject=Ana Lopez").is_err());
         assert!(parse_key_value("subject=Ana").is_err());
         assert!(parse_key_value("subject=2024-HA-003").is_ok());
+    }
+
+    #[test]
+    fn a_unit_gets_its_own_checked_metadata() {
+        assert_eq!(
+            parse_unit_key_value("lb02:subject=S018"),
+            Ok(("lb02".to_owned(), ("subject".to_owned(), "S018".to_owned())))
+        );
+        assert!(parse_unit_key_value("subject=S018").is_err());
+        assert!(parse_unit_key_value("lb02:subject=Ana").is_err());
+        assert!(parse_unit_key_value("lb02:patient=Ana").is_err());
+        assert!(parse_unit_key_value("Ana Lopez:subject=S018").is_err());
     }
 
     #[test]

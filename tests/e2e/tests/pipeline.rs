@@ -23,7 +23,7 @@ fn replay_launch(
         dir,
         free_port(),
         &format!(
-            "  - id: recorder\n    bin: gait-recorder\n    params: {{ output: '{}', meta: protocol=e2e }}\n  - id: replay\n    bin: gait-replay\n    args: ['{}']\n    params: {{ {extra_params} }}\n    on_exit: shutdown\n",
+            "  - id: recorder\n    bin: gait-recorder\n    params: {{ output: '{}', meta: protocol=e2e, unit-meta: 'lb01:subject=S018' }}\n  - id: replay\n    bin: gait-replay\n    args: ['{}']\n    params: {{ {extra_params} }}\n    on_exit: shutdown\n",
             out.display(),
             file.display()
         ),
@@ -80,6 +80,15 @@ fn replayed_walk_is_recorded_completely_and_decodes_with_embedded_schemas() {
     assert_eq!(meta["session"]["protocol"], "e2e");
     assert!(meta["launch"]["text"].contains("gait-replay"));
     assert_eq!(meta["software"]["name"], "gait-lab");
+    // The unit's own metadata, and the catalogue's session of the unit carries it.
+    assert_eq!(meta["session/lb01"]["subject"], "S018");
+    let listed = gait(&["sessions", &out.to_string_lossy(), "--json"]);
+    let listed: serde_json::Value = serde_json::from_slice(&listed.stdout).unwrap();
+    assert_eq!(
+        (listed[0]["device"].as_str(), listed[0]["subject"].as_str()),
+        (Some("lb01"), Some("S018")),
+        "{listed}"
+    );
 
     if let Some(counts) = python_counts(&recording) {
         assert_eq!(counts[WALK_TOPIC], original.len() as u64);

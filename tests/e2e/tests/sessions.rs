@@ -156,6 +156,12 @@ fn a_lab_recording_is_a_session_per_unit() {
     .map(|(k, v)| (k.to_string(), v.to_string()))
     .collect();
     w.write_metadata("session", meta).unwrap();
+    // One recorder for the lab, each patient's subject given per unit (`--unit-meta`).
+    let lb02_meta: BTreeMap<String, String> = [("subject", "S018"), ("leg_length_m", "0.91")]
+        .iter()
+        .map(|(k, v)| (k.to_string(), v.to_string()))
+        .collect();
+    w.write_metadata("session/lb02", lb02_meta).unwrap();
     let t0 = 1_700_000_000_000_000_000u64;
     for (unit, samples, steps) in [("lb01", 10u64, 0u64), ("lb02", 20, 3), ("lb03", 5, 1)] {
         for i in 0..samples {
@@ -206,6 +212,23 @@ fn a_lab_recording_is_a_session_per_unit() {
     let lb02 = sessions(dir.path(), &["--device", "lb02"]);
     assert_eq!(lb02.as_array().unwrap().len(), 1);
     assert_eq!(lb02[0]["steps"], 3);
+    assert_eq!(
+        (
+            lb02[0]["subject"].as_str(),
+            lb02[0]["leg_length_m"].as_f64()
+        ),
+        (Some("S018"), Some(0.91))
+    );
+    // The unit's subject is its own: the file's other units have none, and the subject finds it.
+    assert!(
+        rows.iter()
+            .filter(|r| r["device"] != "lb02")
+            .all(|r| r["subject"] == "" && r["leg_length_m"].is_null()),
+        "{all}"
+    );
+    let s018 = sessions(dir.path(), &["--subject", "S018"]);
+    assert_eq!(s018.as_array().unwrap().len(), 1, "{s018}");
+    assert_eq!(s018[0]["device"], "lb02");
     // The file's own device names no unit's session.
     assert!(
         sessions(dir.path(), &["--device", "lab"])
