@@ -333,6 +333,15 @@ pub fn import_to_mcap(
         if stats.samples == 0 {
             return Err(CsvError::Empty).with_context(|| args.input.display().to_string());
         }
+        // One or two rows have no sampling rate to speak of: no recording of anything.
+        if stats.samples < gait_io::input::MIN_SAMPLES {
+            bail!(
+                "{}: {} usable sample(s); a recording needs at least {} (its sampling rate comes from the intervals between them)",
+                args.input.display(),
+                stats.samples,
+                gait_io::input::MIN_SAMPLES
+            );
+        }
         Ok(())
     })();
     if let Err(e) = result {

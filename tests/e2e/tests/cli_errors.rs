@@ -131,7 +131,10 @@ fn csv_with_nan_rows_is_imported_with_a_reported_skip() {
     let csv = dir.path().join("nan.imu.csv");
     std::fs::write(
         &csv,
-        format!("{HEAD}0,9.8,0,0,0,0,0\n0.01,NaN,0,0,0,0,0\n0.02,9.8,0,0,0,0,0\n"),
+        // Three usable rows: fewer are refused as no recording of anything.
+        format!(
+            "{HEAD}0,9.8,0,0,0,0,0\n0.01,NaN,0,0,0,0,0\n0.02,9.8,0,0,0,0,0\n0.03,9.8,0,0,0,0,0\n"
+        ),
     )
     .unwrap();
     let out = dir.path().join("nan.mcap");
@@ -147,7 +150,7 @@ fn csv_with_nan_rows_is_imported_with_a_reported_skip() {
         "{}",
         text(&result)
     );
-    assert_eq!(read_independently(&out).len(), 2);
+    assert_eq!(read_independently(&out).len(), 3);
     let meta = gait_io::Recording::open(&out).unwrap().metadata().unwrap();
     assert_eq!(meta["session"]["skipped_non_finite_rows"], "1");
 }
@@ -798,6 +801,11 @@ fn extreme_values() {
         let out = gait(&["analyze", &short, "--json", &json_arg]);
         assert_clean_failure(&out, &format!("{n} usable sample(s)"));
         no_output(&json);
+        // Nor is it imported as a recording of nothing.
+        let mcap = dir.path().join(format!("short{n}.mcap"));
+        let out = gait(&["import", &short, "-o", &mcap.to_string_lossy()]);
+        assert_clean_failure(&out, &format!("{n} usable sample(s)"));
+        no_output(&mcap);
     }
 
     // Time stamps in milliseconds: noise refuses them too.
