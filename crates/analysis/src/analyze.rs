@@ -485,11 +485,14 @@ pub fn run(args: &AnalyzeArgs) -> anyhow::Result<String> {
             "--csv writes six tables into a folder; give the folder (or --json - for standard output)"
         );
     }
-    let outputs = args.json.iter().cloned().chain(
-        args.csv
-            .iter()
-            .flat_map(|dir| TABLES.iter().map(move |name| dir.join(name))),
-    );
+    // The folder itself too: `--csv INPUT.csv` names a folder that cannot be made.
+    let outputs = args
+        .json
+        .iter()
+        .cloned()
+        .chain(args.csv.iter().flat_map(|dir| {
+            std::iter::once(dir.clone()).chain(TABLES.iter().map(move |name| dir.join(name)))
+        }));
     for output in outputs {
         refuse_overwriting_inputs(&output, &args.options.filter.inputs(single))?;
     }

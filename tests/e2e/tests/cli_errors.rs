@@ -477,6 +477,7 @@ fn outputs_never_replace_inputs() {
         vec!["analyze", &r, "--json", &r],
         vec!["analyze", &c, "--json", &l],
         vec!["analyze", &s, "--csv", &d],
+        vec!["analyze", &c, "--csv", &c],
         vec!["orientation", &c, "--csv", &c],
         vec!["noise", &c, "--json", &c],
         vec!["noise", &c, "--json", "/dev/null", "--plot", &l],
