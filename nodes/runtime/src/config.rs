@@ -7,6 +7,9 @@ use crate::BusError;
 
 pub const DEFAULT_ROUTER_ENDPOINT: &str = "tcp/127.0.0.1:7447";
 
+/// How long a message blocked by a slow subscriber waits before Zenoh gives up on the link (µs).
+pub const BLOCK_WAIT_BEFORE_CLOSE_US: u64 = 60_000_000;
+
 /// Zenoh options shared by every node and tool.
 #[derive(clap::Args, Debug, Clone, Default)]
 pub struct BusArgs {
@@ -100,6 +103,17 @@ pub fn bus_config(args: &BusArgs, role: Role) -> Result<zenoh::Config, BusError>
     set(&mut config, "scouting/gossip/enabled", "false")?;
     // Publishers stamp their puts (HLC), which the recorder stores as MCAP publish_time.
     set(&mut config, "timestamping/enabled", "true")?;
+    // Every message is sent with Block congestion control, so a subscriber that stops reading
+    // holds its publishers back instead of losing messages — but Zenoh closes a link whose
+    // Block message has waited 5 s, and what its publisher then puts goes nowhere: a recorder
+    // stopped for 8 s (a disk that stalls its writes) recorded 47 921 of an hour's 360 000
+    // samples at full-speed replay. A minute's stall is waited out; a subscriber stuck for
+    // longer is cut off, so that the rest of the graph goes on (logged, counted as gaps).
+    set(
+        &mut config,
+        "transport/link/tx/queue/congestion_control/block/wait_before_close",
+        &BLOCK_WAIT_BEFORE_CLOSE_US.to_string(),
+    )?;
     match role {
         Role::Router => {
             set(&mut config, "mode", "\"router\"")?;
@@ -150,6 +164,34 @@ mod tests {
         assert!(text.contains("tcp/127.0.0.1:7447"), "{text}");
         let multicast = config.get_json("scouting/multicast/enabled").unwrap();
         assert_eq!(multicast, "false");
+    }
+
+    /// A stalled subscriber is waited out (a minute), in a router and in a client, also with a
+    /// config file of their own.
+    #[test]
+    fn a_blocked_link_is_not_closed_after_zenohs_5_s() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("router.json5");
+        std::fs::write(&path, r#"{ mode: "router" }"#).unwrap();
+        for args in [
+            BusArgs::default(),
+            BusArgs {
+                zenoh_config: Some(path),
+                ..Default::default()
+            },
+        ] {
+            for role in [Role::Router, Role::Client] {
+                let config = bus_config(&args, role).unwrap();
+                assert_eq!(
+                    config
+                        .get_json(
+                            "transport/link/tx/queue/congestion_control/block/wait_before_close"
+                        )
+                        .unwrap(),
+                    "60000000"
+                );
+            }
+        }
     }
 
     #[test]

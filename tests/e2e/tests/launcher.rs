@@ -350,3 +350,82 @@ fn a_killed_analysis_node_costs_only_its_outage() {
         }
     }
 }
+
+/// A recorder that stops reading for longer than Zenoh's default 5-s wait (a disk that stalls its
+/// writes, a stopped process) holds the replay back instead of costing what the replay puts:
+/// every message is recorded. With Zenoh's default the blocked links were closed ("Closing
+/// transport!") and the replay went on into the void: 48 000 of an hour's 360 000 samples.
+#[test]
+fn a_recorder_stalled_for_seconds_loses_nothing() {
+    use gait_schemas::v1::{Header, ImuCalibrated};
+    use prost::Message;
+    let dir = tempfile::tempdir().unwrap();
+    let input = dir.path().join("long.mcap");
+    let n = 150_000u64;
+    let mut w = gait_io::RecordingWriter::create(&input, &Default::default()).unwrap();
+    for i in 0..n {
+        let stamp = 1_700_000_000_000_000_000 + i * 10_000_000;
+        let m = ImuCalibrated {
+            header: Some(Header {
+                stamp: Some(gait_schemas::time::timestamp_from_ns(stamp)),
+                seq: i,
+                ..Default::default()
+            }),
+            acc_mps2: Some(gait_schemas::foxglove::Vector3 {
+                x: 0.0,
+                y: 0.0,
+                z: 9.81,
+            }),
+            gyr_radps: Some(Default::default()),
+            ..Default::default()
+        };
+        let topic = "gait/lb01/imu/calibrated";
+        w.write(
+            topic,
+            "gait.v1.ImuCalibrated",
+            i as u32,
+            stamp,
+            stamp,
+            &m.encode_to_vec(),
+        )
+        .unwrap();
+    }
+    w.finish().unwrap();
+    let out = dir.path().join("out");
+    let launch = write_launch(
+        dir.path(),
+        free_port(),
+        &format!(
+            "  - id: recorder\n    bin: gait-recorder\n    params: {{ output: '{}' }}\n  - id: replay\n    bin: gait-replay\n    args: ['{}']\n    params: {{ rate: 0 }}\n    on_exit: shutdown\n",
+            out.display(),
+            input.display()
+        ),
+    );
+    let launcher = start_launch(&launch);
+    let started = std::time::Instant::now();
+    // Stopped as soon as the replay runs, before most of its messages can have reached it.
+    let recorder = loop {
+        if child_named(launcher.id(), "gait-replay").is_some() {
+            break child_named(launcher.id(), "gait-recorder").expect("a recorder");
+        }
+        assert!(
+            started.elapsed() < Duration::from_secs(60),
+            "no replay started"
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    };
+    let signal = |s| nix::sys::signal::kill(nix::unistd::Pid::from_raw(recorder), s).unwrap();
+    signal(nix::sys::signal::Signal::SIGSTOP);
+    std::thread::sleep(Duration::from_secs(7));
+    signal(nix::sys::signal::Signal::SIGCONT);
+    let output = launcher.wait_with_output().unwrap();
+    let log = text(&output);
+    assert!(output.status.success(), "{log}");
+    assert!(!log.contains("Closing transport"), "{log}");
+    let recorded = read_independently(&only_recording(&out));
+    assert_eq!(
+        on_topic(&recorded, "gait/lb01/imu/calibrated").len() as u64,
+        n,
+        "{log}"
+    );
+}
