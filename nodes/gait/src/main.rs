@@ -248,6 +248,10 @@ fn default_recovered(input: &std::path::Path) -> PathBuf {
 fn main() -> ExitCode {
     gait_runtime::init_logging();
     let cli = Cli::parse();
+    // The recorder's memory stays flat over a day with one arena (as gait-recorder).
+    if matches!(cli.command, Command::Record(_)) {
+        gait_runtime::one_malloc_arena();
+    }
     // A reader that quits early (`gait info FILE | head`) is not a failure.
     gait_runtime::block_on_main(async {
         match run(cli).await {

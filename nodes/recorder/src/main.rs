@@ -13,6 +13,7 @@ struct Cli {
 }
 
 fn main() -> std::process::ExitCode {
+    gait_runtime::one_malloc_arena();
     gait_runtime::init_logging();
     let cli = Cli::parse();
     gait_runtime::block_on_main(async {

@@ -166,6 +166,21 @@ pub fn block_on_main(
     exit_code(result)
 }
 
+/// One heap arena for this process (glibc; before its threads start). glibc gives threads
+/// that allocate arenas of their own (up to eight per core) and hands little of them back: a
+/// day replayed at full speed grew the recorder's resident memory 36 → 72 MB (50 → 77 MB in
+/// another run), with one arena 31 → 34 MB (`gait-bench-memory`). `MALLOC_ARENA_MAX` in the
+/// environment still decides.
+pub fn one_malloc_arena() {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    if std::env::var_os("MALLOC_ARENA_MAX").is_none() {
+        // SAFETY: sets one of the allocator's parameters; nothing else runs yet.
+        unsafe {
+            libc::mallopt(libc::M_ARENA_MAX, 1);
+        }
+    }
+}
+
 /// A line of a node's log on standard output. Nothing is lost if no one reads it any more (the
 /// reader of the pipe quit): the node's data path goes on, where `println!` would panic.
 pub fn print_line(line: &str) {
