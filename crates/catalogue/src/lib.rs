@@ -132,13 +132,15 @@ pub fn read_sessions(path: &Path, file: &str) -> anyhow::Result<Vec<Session>> {
         .collect();
     let meta = rec.metadata()?;
     if units.len() < 2 {
-        let whole = read_session(&meta, &summary, file, None, false)?;
-        let device = if whole.device.is_empty() {
-            units.into_iter().next().unwrap_or_default()
-        } else {
-            whole.device
-        };
-        // The file's counts, with the unit's own metadata if the recorder was given any.
+        // The file's counts, under the session's device (else its one unit's), with that unit's
+        // own metadata if the recorder was given any.
+        let device = meta
+            .get("session")
+            .and_then(|s| s.get("device_id"))
+            .filter(|d| !d.is_empty())
+            .cloned()
+            .or_else(|| units.into_iter().next())
+            .unwrap_or_default();
         return Ok(vec![read_session(
             &meta,
             &summary,
