@@ -237,6 +237,7 @@ impl NodeOperator for EventDetectorNode {
         status.set("interpolated_samples", c.interpolated_samples as f64);
         status.set("long_gaps", c.long_gaps as f64);
         status.set("sides_outvoted", c.sides_outvoted as f64);
+        status.set("initiation_dropped", c.initiation_dropped as f64);
         status.set("unstamped_samples", self.unstamped as f64);
         let e = self.early.counters;
         status.set("early_contacts", e.published as f64);

@@ -150,8 +150,9 @@ fn live_graph_gives_the_offline_analysis() {
         assert!((l.stride_length_m - o["length_m"].as_f64().unwrap()).abs() < 1e-9);
         assert!((l.stride_time_s - o["duration_s"].as_f64().unwrap()).abs() < 1e-6);
     }
-    // Steps too, with the heading change that shortens a turning step (the walk starts with a
-    // 32° turn).
+    // Steps too, with the heading change that shortens a turning step (the walk's first step
+    // turns 8°; until 2026-12-23 a 32° "step" came before it: the weight shift from standing,
+    // 0.9 s before the reference's first contact).
     let live_steps: Vec<Step> = on_topic(&messages, "gait/lb01/steps")
         .iter()
         .map(|m| Step::decode(m.data.as_slice()).unwrap())
@@ -170,10 +171,7 @@ fn live_graph_gives_the_offline_analysis() {
         .iter()
         .map(|o| o["heading_change_deg"].as_f64().unwrap().abs())
         .fold(0.0, f64::max);
-    assert!(
-        turning > 10.0,
-        "largest heading change of a step {turning}°"
-    );
+    assert!(turning > 5.0, "largest heading change of a step {turning}°");
     assert_eq!(
         on_topic(&messages, "gait/lb01/bouts").len(),
         offline["bouts"].as_array().unwrap().len()

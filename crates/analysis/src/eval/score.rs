@@ -19,6 +19,9 @@ pub struct Detection {
     pub side_checked: usize,
     /// Each checked contact's side confidence and whether its side was the reference's.
     pub side_confidence: Vec<(f64, bool)>,
+    /// Contacts of ours 0.5–3 s before the trial's first reference contact, outside the
+    /// scored span: in a walk from standing, weight shifts taken for steps.
+    pub before_walk: usize,
 }
 
 impl Detection {
@@ -46,6 +49,7 @@ impl Detection {
         self.side_correct += o.side_correct;
         self.side_checked += o.side_checked;
         self.side_confidence.extend(&o.side_confidence);
+        self.before_walk += o.before_walk;
     }
 
     /// How often a side was right at each level of its confidence: (from, to, contacts, right).
@@ -267,10 +271,18 @@ pub(super) fn score_contacts(
             Some((first, times.max_by(f64::total_cmp)?))
         })
         .collect();
-    let ours: Vec<(f64, Side, f64)> = a
+    let reported_events = a
         .events
         .iter()
-        .filter(|e| e.kind == kind && reported.contains(&e.bout))
+        .filter(|e| e.kind == kind && reported.contains(&e.bout));
+    let walk_start = spans.iter().map(|s| s.0).min_by(f64::total_cmp);
+    let before_walk = walk_start.map_or(0, |first| {
+        reported_events
+            .clone()
+            .filter(|e| e.t_s >= first - 3.0 && e.t_s < first - 0.5)
+            .count()
+    });
+    let ours: Vec<(f64, Side, f64)> = reported_events
         .filter(|e| {
             spans
                 .iter()
@@ -286,6 +298,7 @@ pub(super) fn score_contacts(
         tp: pairs.len(),
         fp: ours.len() - pairs.len(),
         fn_: reference.len() - pairs.len(),
+        before_walk,
         ..Default::default()
     };
     for (i, j) in pairs {
@@ -457,37 +470,45 @@ pub(super) fn score(a: &Analysis, bouts: &[RefBout], max_step_s: f64) -> Score {
 mod tests {
     use super::*;
 
+    /// A bout of ours with the given figures (the rest empty).
+    fn bout(
+        index: u64,
+        start_s: f64,
+        cadence: f64,
+        speed: Option<f64>,
+        stride: f64,
+    ) -> gait_model::Bout {
+        gait_model::Bout {
+            index,
+            start_s,
+            end_s: start_s + 5.0,
+            cadence_steps_per_min: cadence,
+            walking_speed_mps: speed.unwrap_or(f64::NAN),
+            stride_length_m: gait_model::Stat {
+                mean: stride,
+                sd: f64::NAN,
+                count: 0,
+            },
+            n_steps: 0,
+            n_strides: 0,
+            step_length_m: Default::default(),
+            step_time_s: Default::default(),
+            stride_time_s: Default::default(),
+            stance_s: Default::default(),
+            swing_s: Default::default(),
+            stance_percent: Default::default(),
+            double_support_s: Default::default(),
+            step_time_cv_percent: f64::NAN,
+            step_time_asymmetry_percent: f64::NAN,
+            step_length_asymmetry_percent: f64::NAN,
+            pelvis: Vec::new(),
+        }
+    }
+
     /// Mobilise-D's combined evaluation pairs the trial's medians, one pair per quantity, and
     /// none where the reference has no value (INDIP without a speed, say).
     #[test]
     fn the_combined_evaluation_pairs_the_trials_medians() {
-        let bout = |index: u64, start_s: f64, cadence: f64, speed: Option<f64>, stride: f64| {
-            gait_model::Bout {
-                index,
-                start_s,
-                end_s: start_s + 5.0,
-                cadence_steps_per_min: cadence,
-                walking_speed_mps: speed.unwrap_or(f64::NAN),
-                stride_length_m: gait_model::Stat {
-                    mean: stride,
-                    sd: f64::NAN,
-                    count: 0,
-                },
-                n_steps: 0,
-                n_strides: 0,
-                step_length_m: Default::default(),
-                step_time_s: Default::default(),
-                stride_time_s: Default::default(),
-                stance_s: Default::default(),
-                swing_s: Default::default(),
-                stance_percent: Default::default(),
-                double_support_s: Default::default(),
-                step_time_cv_percent: f64::NAN,
-                step_time_asymmetry_percent: f64::NAN,
-                step_length_asymmetry_percent: f64::NAN,
-                pelvis: Vec::new(),
-            }
-        };
         let ours = Analysis {
             bouts: vec![
                 bout(0, 0.0, 90.0, Some(1.0), 1.0),
@@ -510,5 +531,39 @@ mod tests {
         assert!(s.trial_speed_mps.errors.is_empty());
         let e = s.trial_stride_length_m.errors[0];
         assert!((e - (1.1 - 1.15)).abs() < 1e-12, "{e}");
+    }
+
+    /// Contacts of ours 0.5–3 s before the first reference contact are counted apart (not as
+    /// extras of the scored span); those within 0.5 s of the span are scored as usual.
+    #[test]
+    fn contacts_before_the_walk_are_counted_apart() {
+        let contact = |t_s: f64| gait_model::GaitEvent {
+            t_s,
+            kind: EventKind::InitialContact,
+            side: Side::Unknown,
+            bout: 0,
+            index: 0,
+            step_period_s: 0.6,
+            decided_at_s: t_s,
+            side_confidence: 0.0,
+        };
+        let ours = Analysis {
+            events: [1.0, 4.2, 5.1, 5.7, 6.0, 6.6, 7.2].map(contact).to_vec(),
+            bouts: vec![bout(0, 0.0, 100.0, None, 1.0)],
+            ..Analysis::default()
+        };
+        let reference: Vec<RefBout> = serde_json::from_value(serde_json::json!([
+            {"start_s": 6.0, "end_s": 7.2, "initial_contacts": [
+                {"t_s": 6.0, "side": "left"}, {"t_s": 6.6, "side": "right"},
+                {"t_s": 7.2, "side": "left"}]}
+        ]))
+        .unwrap();
+        let d = score_contacts(
+            &ours,
+            EventKind::InitialContact,
+            &reference,
+            &reference[0].initial_contacts,
+        );
+        assert_eq!((d.tp, d.fp, d.fn_, d.before_walk), (3, 1, 0, 2));
     }
 }

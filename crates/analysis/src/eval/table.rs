@@ -130,6 +130,11 @@ pub fn format_table(results: &[TrialScore]) -> String {
         );
         let _ = writeln!(
             s,
+            "  {system}: initial contacts of ours 0.5–3 s before a trial's first reference contact (not scored; from standing, weight shifts taken for steps): {}",
+            all.initial_contacts.before_walk
+        );
+        let _ = writeln!(
+            s,
             "  {system}: reference strides without a stride of ours: {} of {}, mean speed {} m/s (those we found: {} m/s); our bout speed against the reference's mean over only the strides we found: MAE {} m/s (bias {}): the rest of the bout speed error is the strides we miss",
             all.missed_stride_speeds_mps.len(),
             all.missed_stride_speeds_mps.len() + all.found_stride_speeds_mps.len(),

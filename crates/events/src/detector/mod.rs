@@ -102,6 +102,13 @@ pub struct DetectorParams {
     /// Contacts further apart than this many step periods are not voted across: a contact may
     /// have been missed between them, and the alternation would then carry the wrong parity.
     pub side_chain_steps: f64,
+    /// Gait initiation: standing still, the trunk's weight shift onto the stance foot before
+    /// the first step (the anticipatory postural adjustment) makes a small acceleration peak
+    /// that looks like a contact one step before the first one. A walking bout's first contact
+    /// whose prominence is below this fraction of the median of the `initiation_steps`
+    /// contacts after it is dropped, and the next one is tested in turn. 0 keeps every one.
+    pub initiation_ratio: f64,
+    pub initiation_steps: usize,
     /// Turns (El-Gohary et al. 2014, as in mobgap's TdElGohary).
     pub turn_smoothing_s: f64,
     pub turn_min_peak_dps: f64,
@@ -135,6 +142,8 @@ impl Default for DetectorParams {
             sway_leak_s: 1.0,
             side_vote_contacts: 1,
             side_chain_steps: 1.5,
+            initiation_ratio: 0.25,
+            initiation_steps: 2,
             turn_smoothing_s: 0.3,
             turn_min_peak_dps: 15.0,
             turn_bound_dps: 5.0,
@@ -143,6 +152,22 @@ impl Default for DetectorParams {
             turn_min_angle_deg: 45.0,
         }
     }
+}
+
+/// A contact as found, before the bout's opening test and the side vote.
+#[derive(Debug, Clone, Copy)]
+struct FoundContact {
+    t_s: f64,
+    yaw_band: f64,
+    sway: [f64; 3],
+    step_period_s: f64,
+    /// The acceleration peak's height above the lower of the minima a step before and after it.
+    prominence: f64,
+    /// The final contact before it (the steepest descent since the previous contact of its bout).
+    fc_t_s: Option<f64>,
+    bout: u64,
+    /// No contact of its bout before it (or those before it were dropped).
+    starts_bout: bool,
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -157,6 +182,8 @@ struct LastContact {
 struct HeldContact {
     ic: GaitEvent,
     fc: Option<GaitEvent>,
+    /// The final contact is the lifting of this contact's own foot (the first of a bout).
+    fc_own_side: bool,
     /// The contact's own evidence: the band-passed sway velocity in the sensor's axes.
     sway: [f64; 3],
     released: bool,
@@ -186,6 +213,8 @@ pub struct DetectorCounters {
     pub turns: u64,
     /// Contacts whose side the neighbours' vote changed from their own yaw rate's.
     pub sides_outvoted: u64,
+    /// A bout's first contacts dropped as the weight shift before the first step.
+    pub initiation_dropped: u64,
 }
 
 pub struct EventDetector {
@@ -196,6 +225,10 @@ pub struct EventDetector {
     /// Start of the next interval to decide.
     next_s: f64,
     last_ic: Option<LastContact>,
+    /// A bout's first contacts, held until the ones after them show whether they are steps.
+    opening: Vec<FoundContact>,
+    /// The last contact handed to the side vote.
+    last_chained_s: Option<f64>,
     /// The contacts since the last break of the alternation (those already released are kept
     /// while they still vote on a held one).
     chain: VecDeque<HeldContact>,
@@ -241,6 +274,8 @@ impl EventDetector {
             t0: None,
             next_s: 0.0,
             last_ic: None,
+            opening: Vec::new(),
+            last_chained_s: None,
             chain: VecDeque::new(),
             last_side: None,
             last_side_confidence: 0.0,
@@ -296,10 +331,12 @@ impl EventDetector {
         phase + ((t - phase) / self.p.hop_s).floor() * self.p.hop_s
     }
 
-    /// Sides voted only by the contacts before each one (and its own evidence), so that a
-    /// contact is published as soon as it is found.
+    /// Sides voted only by the contacts before each one (and its own evidence), and a bout's
+    /// first contact not held for the ones after it, so that a contact is published as soon as
+    /// it is found.
     pub(crate) fn voting_back_only(mut self) -> Self {
         self.vote_ahead = 0;
+        self.p.initiation_ratio = 0.0;
         self
     }
 
@@ -397,6 +434,7 @@ impl EventDetector {
 
     fn finish_into(&mut self, out: &mut Vec<Detection>) {
         let Some((last, ..)) = self.window.last() else {
+            self.open_bout(true, self.next_s, out);
             self.release(true, self.next_s, out);
             return;
         };
@@ -413,6 +451,7 @@ impl EventDetector {
             self.decide(a, b, last, out);
             self.next_s = b;
         }
+        self.open_bout(true, last, out);
         self.release(true, last, out);
         if let Some(turn) = self.turn.take() {
             self.close_turn(turn, out);
@@ -426,6 +465,15 @@ impl EventDetector {
         self.window
             .drop_before(a - (p.frame_s / 2.0 + 2.0 * p.max_step_s));
         self.counters.hops += 1;
+        // No contact decided from here on can join the bout: its opening is decided with the
+        // contacts there are.
+        if !self.opening.is_empty()
+            && self
+                .last_ic
+                .is_some_and(|l| a - p.onset_window_s > l.t_s + p.max_break_s)
+        {
+            self.open_bout(true, now, out);
+        }
         // No contact decided from here on can join the chain (contacts lie at most the onset
         // window before their interval): its held contacts are voted on with the ones there are.
         if self
@@ -580,7 +628,8 @@ impl EventDetector {
                 .iter()
                 .copied()
                 .fold(f64::MAX, f64::min);
-            if smooth[i] - before < prominence || smooth[i] - after < prominence {
+            let height = (smooth[i] - before).min(smooth[i] - after);
+            if height < prominence {
                 continue;
             }
             // The contact itself is the onset of the impact: the steepest rise (peak jerk) in
@@ -611,7 +660,7 @@ impl EventDetector {
                     signal::smooth_at(v, &side_kernel, i) - signal::smooth_at(v, &side_trend, i)
                 })
             });
-            self.initial_contact(t[j], band, sway, step_period_s, now, out);
+            self.initial_contact(t[j], band, sway, step_period_s, height, now, out);
         }
     }
 }

@@ -4,20 +4,21 @@
 //! missed contact breaks the chain.
 use gait_model::{EventKind, GaitEvent, Side};
 
-use super::{Detection, EventDetector, HeldContact, LastContact, side_of};
+use super::{Detection, EventDetector, FoundContact, HeldContact, LastContact, side_of};
 
 impl EventDetector {
+    #[allow(clippy::too_many_arguments)]
     pub(super) fn initial_contact(
         &mut self,
         t_s: f64,
         yaw_band: f64,
         sway: [f64; 3],
         step_period_s: f64,
+        prominence: f64,
         now: f64,
         out: &mut Vec<Detection>,
     ) {
-        let mut fc = None;
-        let same_chain = match self.last_ic {
+        let (starts_bout, fc_t_s) = match self.last_ic {
             Some(last) if t_s - last.t_s <= self.p.max_break_s => {
                 let best = self
                     .fc_candidates
@@ -25,49 +26,117 @@ impl EventDetector {
                     .filter(|(t, _)| *t > last.t_s && *t < t_s)
                     .copied()
                     .max_by(|x, y| x.1.total_cmp(&y.1));
-                if let Some((t_fc, _)) = best {
-                    self.event_index += 1;
-                    self.counters.final_contacts += 1;
-                    fc = Some(GaitEvent {
-                        t_s: t_fc,
-                        kind: EventKind::FinalContact,
-                        side: Side::Unknown,
-                        bout: self.bout,
-                        index: self.event_index,
-                        step_period_s,
-                        decided_at_s: now,
-                        side_confidence: 0.0,
-                    });
-                }
-                t_s - last.t_s <= self.p.side_chain_steps * step_period_s
+                (false, best.map(|(t, _)| t))
             }
             Some(_) => {
                 self.bout += 1;
-                false
+                (true, None)
             }
-            None => false,
+            None => (true, None),
         };
+        self.fc_candidates.retain(|(t, _)| *t > t_s);
+        self.last_ic = Some(LastContact { t_s, step_period_s });
+        let found = FoundContact {
+            t_s,
+            yaw_band,
+            sway,
+            step_period_s,
+            prominence,
+            fc_t_s,
+            bout: self.bout,
+            starts_bout,
+        };
+        if starts_bout {
+            // The bout before is over: its opening and its chain are decided now.
+            self.open_bout(true, now, out);
+            self.release(true, now, out);
+        }
+        if self.p.initiation_ratio > 0.0 && (starts_bout || !self.opening.is_empty()) {
+            self.opening.push(found);
+            self.open_bout(false, now, out);
+        } else {
+            self.chain_contact(found, now, out);
+        }
+    }
+
+    /// Tests a bout's first contact against the `initiation_steps` after it (with those there
+    /// are once the bout is `complete`): a weight shift is dropped and the next contact tested
+    /// in turn; the first step and everything held behind it go on to the side vote.
+    pub(super) fn open_bout(&mut self, complete: bool, now: f64, out: &mut Vec<Detection>) {
+        let m = self.p.initiation_steps.max(1);
+        while !self.opening.is_empty() {
+            let n = self.opening.len();
+            if n <= m && !complete {
+                return;
+            }
+            let mut next: Vec<f64> = self.opening[1..n.min(m + 1)]
+                .iter()
+                .map(|c| c.prominence)
+                .collect();
+            next.sort_by(f64::total_cmp);
+            let median = match next.len() {
+                0 => f64::NAN,
+                k if k % 2 == 1 => next[k / 2],
+                k => 0.5 * (next[k / 2 - 1] + next[k / 2]),
+            };
+            if self.opening[0].prominence < self.p.initiation_ratio * median {
+                self.opening.remove(0);
+                self.opening[0].starts_bout = true;
+                self.counters.initiation_dropped += 1;
+                continue;
+            }
+            let mut opening = std::mem::take(&mut self.opening);
+            for found in opening.drain(..) {
+                self.chain_contact(found, now, out);
+            }
+            self.opening = opening;
+        }
+    }
+
+    /// A contact into the side vote: it joins the chain of the contacts before it unless a
+    /// pause that may hide a missed contact lies between them.
+    fn chain_contact(&mut self, c: FoundContact, now: f64, out: &mut Vec<Detection>) {
+        let same_chain = !c.starts_bout
+            && self
+                .last_chained_s
+                .is_some_and(|last| c.t_s - last <= self.p.side_chain_steps * c.step_period_s);
         if !same_chain {
             self.release(true, now, out);
         }
-        self.fc_candidates.retain(|(t, _)| *t > t_s);
+        self.last_chained_s = Some(c.t_s);
+        let fc = c.fc_t_s.map(|t_fc| {
+            self.event_index += 1;
+            self.counters.final_contacts += 1;
+            GaitEvent {
+                t_s: t_fc,
+                kind: EventKind::FinalContact,
+                side: Side::Unknown,
+                bout: c.bout,
+                index: self.event_index,
+                step_period_s: c.step_period_s,
+                decided_at_s: now,
+                side_confidence: 0.0,
+            }
+        });
         self.event_index += 1;
         self.counters.initial_contacts += 1;
-        self.last_ic = Some(LastContact { t_s, step_period_s });
-        self.sides.learn(yaw_band, sway);
+        self.sides.learn(c.yaw_band, c.sway);
         self.chain.push_back(HeldContact {
             ic: GaitEvent {
-                t_s,
+                t_s: c.t_s,
                 kind: EventKind::InitialContact,
-                side: side_of(self.sides.evidence(sway)),
-                bout: self.bout,
+                side: side_of(self.sides.evidence(c.sway)),
+                bout: c.bout,
                 index: self.event_index,
-                step_period_s,
+                step_period_s: c.step_period_s,
                 decided_at_s: now,
                 side_confidence: 0.0,
             },
             fc,
-            sway,
+            // A bout's first contact has a final contact before it only when a weight shift
+            // before it was dropped: the foot that lands is the one that left.
+            fc_own_side: c.starts_bout,
+            sway: c.sway,
             released: false,
         });
         self.release(false, now, out);
@@ -107,12 +176,17 @@ impl EventDetector {
             }
             if let Some(mut fc) = h.fc {
                 // After a contact of one foot, the other foot leaves the ground.
-                fc.side = self.last_side.map_or(Side::Unknown, Side::opposite);
-                fc.side_confidence = if fc.side == Side::Unknown {
-                    0.0
+                (fc.side, fc.side_confidence) = if h.fc_own_side {
+                    (side, confidence)
                 } else {
-                    self.last_side_confidence
+                    (
+                        self.last_side.map_or(Side::Unknown, Side::opposite),
+                        self.last_side_confidence,
+                    )
                 };
+                if fc.side == Side::Unknown {
+                    fc.side_confidence = 0.0;
+                }
                 fc.decided_at_s = now;
                 out.push(Detection::Event(fc));
             }

@@ -86,7 +86,7 @@ fn chain(body_axes: bool, p: DetectorParams, contacts: &[(f64, f64, f64)]) -> Ve
     let mut out = Vec::new();
     for &(t, sway, yaw) in contacts {
         // Right is −y in body axes.
-        core.initial_contact(t, yaw, [0.0, -sway, 0.0], 0.55, t, &mut out);
+        core.initial_contact(t, yaw, [0.0, -sway, 0.0], 0.55, 1.0, t, &mut out);
     }
     out.extend(core.finish());
     out.iter()
@@ -194,4 +194,54 @@ fn a_person_whose_yaw_rate_disagrees_with_the_axes_shows_as_unsure() {
         assert_eq!(e.side, expected, "{i}");
         assert!(e.side_confidence < 0.8, "{i}: {e:?}");
     }
+}
+
+/// Standing still, then a weight shift (a small acceleration bump and a sway towards the
+/// stance foot) 0.55 s before the first step of a walk at 0.55 s per step: the initial
+/// contacts and the detector's counters, with the given parameters.
+fn walk_from_standing(p: DetectorParams) -> (Vec<f64>, DetectorCounters) {
+    let mut core = EventDetector::new(p);
+    let mut out = Vec::new();
+    let (shift_s, walk_s) = (5.6, 6.0);
+    for i in 0..2000 {
+        let t = i as f64 / 100.0;
+        let s = if t < walk_s {
+            let bump = (-(t - shift_s).powi(2) / (2.0 * 0.08f64.powi(2))).exp();
+            MotionSample {
+                t_s: t,
+                vertical_acc_mps2: 0.3 * bump,
+                yaw_rate_radps: 0.0,
+                horizontal_acc_mps2: [0.0, 0.1 * bump, 0.0],
+            }
+        } else {
+            walking_sample(t - walk_s, 0.55)
+        };
+        out.extend(core.push(MotionSample { t_s: t, ..s }));
+    }
+    out.extend(core.finish());
+    let contacts = out
+        .into_iter()
+        .filter_map(|d| match d {
+            Detection::Event(e) if e.kind == EventKind::InitialContact => Some(e.t_s),
+            _ => None,
+        })
+        .collect();
+    (contacts, core.counters)
+}
+
+#[test]
+fn the_weight_shift_before_the_first_step_is_not_a_contact() {
+    let keep_all = DetectorParams {
+        initiation_ratio: 0.0,
+        ..DetectorParams::default()
+    };
+    let (all, _) = walk_from_standing(keep_all);
+    // Without the test the shift is taken for a contact (the test below can fail).
+    assert!(all.first().is_some_and(|t| *t < 5.9), "{all:?}");
+    let (contacts, counters) = walk_from_standing(DetectorParams::default());
+    assert_eq!(counters.initiation_dropped, 1, "{contacts:?}");
+    // The walk's contacts are the same, the shift's gone.
+    let walking: Vec<f64> = all.iter().copied().filter(|t| *t >= 5.9).collect();
+    assert_eq!(contacts, walking);
+    assert!(contacts.len() > 20, "{contacts:?}");
 }
