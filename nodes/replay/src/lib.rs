@@ -270,6 +270,7 @@ pub async fn run(args: ReplayArgs) -> anyhow::Result<ReplayOutcome> {
         } else {
             indicatif::ProgressBar::hidden()
         };
+    let mut audience = Audience::new(publishers.keys().cloned());
     'passes: loop {
         pacer.restart();
         let (mut messages, reader) = stream(&args.file, &selection, first);
@@ -291,7 +292,14 @@ pub async fn run(args: ReplayArgs) -> anyhow::Result<ReplayOutcome> {
                 _ = pacer.wait(m.log_time) => {}
             }
             if let Some(p) = publishers.get(&m.topic) {
+                if audience.due() {
+                    for (topic, p) in &publishers {
+                        let matched = p.has_subscribers().await?;
+                        audience.observe(topic, matched, &node.counters);
+                    }
+                }
                 p.put(m.data).await?;
+                audience.sent(&m.topic);
                 outcome.messages += 1;
             }
         }
@@ -318,7 +326,94 @@ pub async fn run(args: ReplayArgs) -> anyhow::Result<ReplayOutcome> {
     drop(status);
     drop(publishers);
     let _ = node.close().await;
+    audience.verdict()?;
     Ok(outcome)
+}
+
+/// Whether anyone still listens: a stream whose subscribers go away mid-replay (a node
+/// stopped, or a link the router closed after a subscriber stalled for a minute) is published
+/// into nothing, which Zenoh does not report. Each topic's matching status is looked at every
+/// 256 messages or 0.1 s; the messages put while a topic that had a subscriber has none are
+/// counted, warned about as it happens and make the replay fail at the end. A topic nobody
+/// ever subscribed to (a replay started with `--wait-for-subscribers 0`) is not a loss.
+struct Audience {
+    topics: HashMap<String, Listeners>,
+    next_check: u64,
+    last_check: std::time::Instant,
+    sent: u64,
+}
+
+#[derive(Default)]
+struct Listeners {
+    ever: bool,
+    now: bool,
+    /// Messages put while it had none, after it had had one.
+    unheard: u64,
+}
+
+impl Audience {
+    fn new(topics: impl Iterator<Item = String>) -> Audience {
+        Audience {
+            topics: topics.map(|t| (t, Listeners::default())).collect(),
+            next_check: 0,
+            last_check: std::time::Instant::now(),
+            sent: 0,
+        }
+    }
+
+    fn due(&mut self) -> bool {
+        if self.sent >= self.next_check || self.last_check.elapsed() >= Duration::from_millis(100) {
+            self.next_check = self.sent + 256;
+            self.last_check = std::time::Instant::now();
+            return true;
+        }
+        false
+    }
+
+    fn observe(&mut self, topic: &str, matched: bool, counters: &gait_runtime::Counters) {
+        let Some(l) = self.topics.get_mut(topic) else {
+            return;
+        };
+        if l.ever && l.now && !matched {
+            tracing::warn!(
+                "nothing subscribes to {topic} any more (its subscribers stopped, or their link was closed): what is replayed from here on reaches no one"
+            );
+            counters.report(
+                StatusLevel::Warn,
+                format!("nothing subscribes to {topic} any more"),
+            );
+        } else if l.ever && !l.now && matched {
+            tracing::warn!("{topic} has a subscriber again");
+        }
+        l.ever |= matched;
+        l.now = matched;
+    }
+
+    fn sent(&mut self, topic: &str) {
+        self.sent += 1;
+        if let Some(l) = self.topics.get_mut(topic)
+            && l.ever
+            && !l.now
+        {
+            l.unheard += 1;
+        }
+    }
+
+    fn verdict(&self) -> anyhow::Result<()> {
+        let lost: Vec<String> = self
+            .topics
+            .iter()
+            .filter(|(_, l)| l.unheard > 0)
+            .map(|(t, l)| format!("{} of {t}", l.unheard))
+            .collect();
+        if !lost.is_empty() {
+            bail!(
+                "messages replayed while nothing subscribed (their subscribers had gone away): {}",
+                lost.join(", ")
+            );
+        }
+        Ok(())
+    }
 }
 
 /// Waits until the router has taken every message put before now (the answer to a query sent

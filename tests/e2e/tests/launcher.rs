@@ -357,12 +357,34 @@ fn a_killed_analysis_node_costs_only_its_outage() {
 /// transport!") and the replay went on into the void: 48 000 of an hour's 360 000 samples.
 #[test]
 fn a_recorder_stalled_for_seconds_loses_nothing() {
-    use gait_schemas::v1::{Header, ImuCalibrated};
-    use prost::Message;
     let dir = tempfile::tempdir().unwrap();
     let input = dir.path().join("long.mcap");
     let n = 150_000u64;
-    let mut w = gait_io::RecordingWriter::create(&input, &Default::default()).unwrap();
+    still_imu_recording(&input, n);
+    let out = dir.path().join("out");
+    // Stopped as soon as the replay runs, before most of its messages can have reached it.
+    let (launcher, recorder) = recorder_and_replay(dir.path(), &input, &out, "", 0.0);
+    let signal = |s| nix::sys::signal::kill(nix::unistd::Pid::from_raw(recorder), s).unwrap();
+    signal(nix::sys::signal::Signal::SIGSTOP);
+    std::thread::sleep(Duration::from_secs(7));
+    signal(nix::sys::signal::Signal::SIGCONT);
+    let output = launcher.wait_with_output().unwrap();
+    let log = text(&output);
+    assert!(output.status.success(), "{log}");
+    assert!(!log.contains("Closing transport"), "{log}");
+    let recorded = read_independently(&only_recording(&out));
+    assert_eq!(
+        on_topic(&recorded, "gait/lb01/imu/calibrated").len() as u64,
+        n,
+        "{log}"
+    );
+}
+
+/// A recording of `n` IMU samples of a unit at rest, 100 Hz, in gait/lb01/imu/calibrated.
+fn still_imu_recording(path: &Path, n: u64) {
+    use gait_schemas::v1::{Header, ImuCalibrated};
+    use prost::Message;
+    let mut w = gait_io::RecordingWriter::create(path, &Default::default()).unwrap();
     for i in 0..n {
         let stamp = 1_700_000_000_000_000_000 + i * 10_000_000;
         let m = ImuCalibrated {
@@ -391,41 +413,80 @@ fn a_recorder_stalled_for_seconds_loses_nothing() {
         .unwrap();
     }
     w.finish().unwrap();
-    let out = dir.path().join("out");
+}
+
+/// A launch of a recorder (with `recorder_keys` added to its entry) and a replay of `input` at
+/// `rate` that ends the launch; returned once the replay runs, with the recorder's pid.
+// The launcher is handed to the caller, which waits for it.
+#[allow(clippy::zombie_processes)]
+fn recorder_and_replay(
+    dir: &Path,
+    input: &Path,
+    out: &Path,
+    recorder_keys: &str,
+    rate: f64,
+) -> (std::process::Child, i32) {
     let launch = write_launch(
-        dir.path(),
+        dir,
         free_port(),
         &format!(
-            "  - id: recorder\n    bin: gait-recorder\n    params: {{ output: '{}' }}\n  - id: replay\n    bin: gait-replay\n    args: ['{}']\n    params: {{ rate: 0 }}\n    on_exit: shutdown\n",
+            "  - id: recorder\n    bin: gait-recorder\n    params: {{ output: '{}' }}\n{recorder_keys}  - id: replay\n    bin: gait-replay\n    args: ['{}']\n    params: {{ rate: {rate} }}\n    on_exit: shutdown\n",
             out.display(),
             input.display()
         ),
     );
-    let launcher = start_launch(&launch);
+    let mut launcher = start_launch(&launch);
     let started = std::time::Instant::now();
-    // Stopped as soon as the replay runs, before most of its messages can have reached it.
-    let recorder = loop {
-        if child_named(launcher.id(), "gait-replay").is_some() {
-            break child_named(launcher.id(), "gait-recorder").expect("a recorder");
+    loop {
+        let replay = child_named(launcher.id(), "gait-replay");
+        let recorder = child_named(launcher.id(), "gait-recorder");
+        if let (Some(_), Some(recorder)) = (replay, recorder) {
+            return (launcher, recorder);
         }
-        assert!(
-            started.elapsed() < Duration::from_secs(60),
-            "no replay started"
-        );
+        if started.elapsed() >= Duration::from_secs(60) {
+            let _ = launcher.kill();
+            let _ = launcher.wait();
+            panic!("no replay and recorder running after a minute");
+        }
         std::thread::sleep(Duration::from_millis(10));
-    };
-    let signal = |s| nix::sys::signal::kill(nix::unistd::Pid::from_raw(recorder), s).unwrap();
-    signal(nix::sys::signal::Signal::SIGSTOP);
-    std::thread::sleep(Duration::from_secs(7));
-    signal(nix::sys::signal::Signal::SIGCONT);
+    }
+}
+
+/// A replay whose only subscriber goes away (the recorder killed, back 3 s later) says so as it
+/// happens and fails at the end with the count of messages that reached no one: Zenoh itself
+/// publishes into nothing without a word.
+#[test]
+fn a_replay_into_nothing_is_reported() {
+    let dir = tempfile::tempdir().unwrap();
+    let input = dir.path().join("still.mcap");
+    still_imu_recording(&input, 1000);
+    let out = dir.path().join("out");
+    let (launcher, recorder) = recorder_and_replay(
+        dir.path(),
+        &input,
+        &out,
+        "    restart: on-failure\n    restart_delay_s: 3\n",
+        1.0,
+    );
+    std::thread::sleep(Duration::from_secs(2));
+    nix::sys::signal::kill(
+        nix::unistd::Pid::from_raw(recorder),
+        nix::sys::signal::Signal::SIGKILL,
+    )
+    .unwrap();
     let output = launcher.wait_with_output().unwrap();
     let log = text(&output);
-    assert!(output.status.success(), "{log}");
-    assert!(!log.contains("Closing transport"), "{log}");
-    let recorded = read_independently(&only_recording(&out));
-    assert_eq!(
-        on_topic(&recorded, "gait/lb01/imu/calibrated").len() as u64,
-        n,
+    assert!(!output.status.success(), "{log}");
+    assert!(
+        log.contains("nothing subscribes to gait/lb01/imu/calibrated any more"),
         "{log}"
     );
+    let unheard: u64 = log
+        .split("messages replayed while nothing subscribed (their subscribers had gone away): ")
+        .nth(1)
+        .and_then(|rest| rest.split(" of ").next())
+        .and_then(|n| n.trim().parse().ok())
+        .unwrap_or_else(|| panic!("no count of unheard messages in\n{log}"));
+    // About the 3 s the recorder was down, at 100 Hz.
+    assert!((100..=600).contains(&unheard), "{unheard}\n{log}");
 }
