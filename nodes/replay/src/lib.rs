@@ -297,6 +297,8 @@ pub async fn run(args: ReplayArgs) -> anyhow::Result<ReplayOutcome> {
                         let matched = p.has_subscribers().await?;
                         audience.observe(topic, matched, &node.counters);
                     }
+                    node.counters
+                        .set("messages_to_no_one", audience.unheard() as f64);
                 }
                 p.put(m.data).await?;
                 audience.sent(&m.topic);
@@ -397,6 +399,10 @@ impl Audience {
         {
             l.unheard += 1;
         }
+    }
+
+    fn unheard(&self) -> u64 {
+        self.topics.values().map(|l| l.unheard).sum()
     }
 
     fn verdict(&self) -> anyhow::Result<()> {
@@ -554,6 +560,30 @@ mod tests {
             publish_time: t,
             data: vec![],
         }
+    }
+
+    /// Messages put while a topic that had subscribers has none are counted and fail the
+    /// replay; a topic nobody ever subscribed to is no loss.
+    #[test]
+    fn messages_to_no_one_are_counted() {
+        let counters = gait_runtime::Counters::default();
+        let mut a = Audience::new(["a".to_owned(), "b".to_owned()].into_iter());
+        let put = |a: &mut Audience, topic: &str, matched: bool, n: usize| {
+            a.observe(topic, matched, &counters);
+            for _ in 0..n {
+                a.sent(topic);
+            }
+        };
+        put(&mut a, "b", false, 5); // never had one
+        put(&mut a, "a", true, 10);
+        put(&mut a, "a", false, 7); // gone
+        put(&mut a, "a", true, 3); // back
+        assert_eq!(a.unheard(), 7);
+        let e = a.verdict().unwrap_err().to_string();
+        assert!(e.ends_with(": 7 of a"), "{e}");
+        let mut fine = Audience::new(["a".to_owned()].into_iter());
+        put(&mut fine, "a", true, 10);
+        assert!(fine.verdict().is_ok());
     }
 
     #[test]
