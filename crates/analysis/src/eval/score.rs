@@ -19,8 +19,9 @@ pub struct Detection {
     pub side_checked: usize,
     /// Each checked contact's side confidence and whether its side was the reference's.
     pub side_confidence: Vec<(f64, bool)>,
-    /// Contacts of ours 0.5–3 s before the trial's first reference contact, outside the
-    /// scored span: in a walk from standing, weight shifts taken for steps.
+    /// Initial contacts of ours 0.5–3 s before the trial's first reference contact, outside
+    /// the scored span: in a walk from standing, weight shifts taken for steps (0 for final
+    /// contacts).
     pub before_walk: usize,
 }
 
@@ -275,7 +276,13 @@ pub(super) fn score_contacts(
         .events
         .iter()
         .filter(|e| e.kind == kind && reported.contains(&e.bout));
-    let walk_start = spans.iter().map(|s| s.0).min_by(f64::total_cmp);
+    // Initial contacts only: a bout's first annotated final contact comes after its second
+    // initial contact, so real toe-offs lie before that span.
+    let walk_start = spans
+        .iter()
+        .map(|s| s.0)
+        .min_by(f64::total_cmp)
+        .filter(|_| kind == EventKind::InitialContact);
     let before_walk = walk_start.map_or(0, |first| {
         reported_events
             .clone()
