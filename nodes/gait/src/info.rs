@@ -5,6 +5,7 @@ use std::path::PathBuf;
 
 use anyhow::Context;
 use gait_io::Recording;
+use gait_runtime::SequenceTracker;
 use prost_reflect::{DescriptorPool, DynamicMessage};
 
 #[derive(clap::Args)]
@@ -23,6 +24,15 @@ struct TopicInfo {
     undecodable: u64,
     first_log_time_ns: u64,
     last_log_time_ns: u64,
+    /// The publisher's number of the first message recorded: > 0 when the stream began before
+    /// the recording (or the recording is a part of one).
+    first_sequence: u32,
+    /// Messages the publisher numbered that are not in the file, and in how many places: lost
+    /// on the way to the recorder.
+    missing_messages: u64,
+    gaps: u64,
+    /// Times the numbering started again: the publisher restarted (or a replay looped).
+    publisher_restarts: u64,
 }
 
 pub fn run(args: &InfoArgs) -> anyhow::Result<()> {
@@ -35,12 +45,19 @@ pub fn run(args: &InfoArgs) -> anyhow::Result<()> {
         pools.insert(schema.name.clone(), pool);
     }
     let mut topics: BTreeMap<String, TopicInfo> = BTreeMap::new();
+    let mut sequences: BTreeMap<String, SequenceTracker> = BTreeMap::new();
     recording.visit(|m| {
         let info = topics.entry(m.topic.to_owned()).or_default();
         if info.messages == 0 {
             m.schema.clone_into(&mut info.schema);
             info.first_log_time_ns = m.log_time;
+            info.first_sequence = m.sequence;
         }
+        // Streams without numbers (Foxglove's schemas: always 0) show neither gaps nor restarts.
+        let tracker = sequences.entry(m.topic.to_owned()).or_default();
+        tracker.observe(m.topic, u64::from(m.sequence));
+        (info.missing_messages, info.gaps, info.publisher_restarts) =
+            (tracker.missing, tracker.gaps, tracker.resets);
         info.messages += 1;
         info.last_log_time_ns = m.log_time;
         let decodes = pools
@@ -72,6 +89,27 @@ pub fn run(args: &InfoArgs) -> anyhow::Result<()> {
             } else {
                 String::new()
             }
+        )?;
+        if t.missing_messages > 0 {
+            writeln!(
+                text,
+                "    {} messages MISSING in {} gaps (numbered by the publisher, lost before the recorder)",
+                t.missing_messages, t.gaps
+            )?;
+        }
+        if t.publisher_restarts > 0 {
+            writeln!(
+                text,
+                "    the publisher's numbering started again {} times (it restarted, or a replay looped)",
+                t.publisher_restarts
+            )?;
+        }
+    }
+    let missing: u64 = topics.values().map(|t| t.missing_messages).sum();
+    if missing > 0 {
+        writeln!(
+            text,
+            "  incomplete: {missing} messages of the streams recorded are not in the file"
         )?;
     }
     for (name, values) in &metadata {

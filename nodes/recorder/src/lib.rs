@@ -11,7 +11,7 @@ use std::sync::atomic::Ordering;
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 use anyhow::{Context, bail};
-use gait_runtime::{BusArgs, Counters, Node, schema_of};
+use gait_runtime::{BusArgs, Counters, Node, SequenceTracker, schema_of};
 use gait_schemas::v1::{HeaderOnly, StatusLevel};
 use prost::Message;
 use tokio::sync::mpsc;
@@ -215,6 +215,7 @@ pub async fn run(args: RecordArgs) -> anyhow::Result<RecordOutcome> {
         let counters = counters.clone();
         receivers.push(tokio::spawn(async move {
             let mut warned = std::collections::HashSet::new();
+            let mut completeness = Completeness::default();
             while let Ok(sample) = subscriber.recv_async().await {
                 let log_time = clock.now_ns();
                 counters.messages_in.fetch_add(1, Ordering::Relaxed);
@@ -238,13 +239,18 @@ pub async fn run(args: RecordArgs) -> anyhow::Result<RecordOutcome> {
                 } else {
                     HeaderOnly::decode(data.as_slice())
                 };
-                let sequence = match header {
-                    Ok(h) => h.header.map_or(0, |h| h.seq as u32),
+                let seq = match header {
+                    Ok(h) => h.header.map(|h| h.seq),
                     Err(_) => {
                         skip(&counters, "undecodable", &topic, &mut warned, Some(&schema));
                         continue;
                     }
                 };
+                if let Some(seq) = seq {
+                    completeness.observe(&counters, &topic, seq);
+                }
+                // MCAP's sequence field is 32 bits.
+                let sequence = seq.unwrap_or(0) as u32;
                 let publish_time = sample
                     .timestamp()
                     .and_then(|t| {
@@ -324,6 +330,60 @@ pub async fn run(args: RecordArgs) -> anyhow::Result<RecordOutcome> {
         messages,
         skipped,
     })
+}
+
+/// What the publishers' sequence numbers say of the streams recorded: messages lost on the way
+/// (a link closed and reopened, a router restarted) are not in the recording, and a publisher
+/// that restarted computed nothing while it was down. Both are counted in the status
+/// (`sequence_gaps`, `sequence_resets`) and warned about; `gait info` finds them in the file.
+#[derive(Default)]
+struct Completeness {
+    sequences: SequenceTracker,
+}
+
+impl Completeness {
+    /// Warned about one by one up to this many times per task, then only counted.
+    const WARNINGS: u64 = 10;
+
+    fn observe(&mut self, counters: &Counters, topic: &str, seq: u64) {
+        let (gaps, resets) = (self.sequences.gaps, self.sequences.resets);
+        let missing = self.sequences.observe(topic, seq);
+        if missing > 0 {
+            counters.sequence_gaps.fetch_add(missing, Ordering::Relaxed);
+            if gaps < Self::WARNINGS {
+                tracing::warn!(
+                    "{topic}: {missing} messages missing before seq {seq} (lost on the way: they are not in the recording){}",
+                    if gaps + 1 == Self::WARNINGS {
+                        "; further gaps are only counted (status: sequence_gaps)"
+                    } else {
+                        ""
+                    }
+                );
+            }
+        }
+        if self.sequences.resets > resets {
+            counters.count("sequence_resets", 1.0);
+            if resets < Self::WARNINGS {
+                tracing::warn!(
+                    "{topic}: the sequence started again at {seq} (its publisher restarted, or a replay began again: what was not computed meanwhile is not in the recording)"
+                );
+            }
+        }
+        if missing > 0 || self.sequences.resets > resets {
+            let restarts = counters
+                .named()
+                .get("sequence_resets")
+                .copied()
+                .unwrap_or(0.0);
+            counters.report(
+                StatusLevel::Warn,
+                format!(
+                    "recording with holes: {} messages missing on the way, {restarts} publisher restarts",
+                    counters.sequence_gaps.load(Ordering::Relaxed)
+                ),
+            );
+        }
+    }
 }
 
 fn skip(
@@ -477,6 +537,38 @@ mod tests {
         assert!(parse_unit_key_value("lb02:subject=Ana").is_err());
         assert!(parse_unit_key_value("lb02:patient=Ana").is_err());
         assert!(parse_unit_key_value("Ana Lopez:subject=S018").is_err());
+    }
+
+    #[test]
+    fn holes_in_the_streams_are_counted_and_reported() {
+        let counters = Counters::default();
+        let mut c = Completeness::default();
+        for seq in [0, 1, 2, 6, 7] {
+            c.observe(&counters, "gait/lb01/imu/raw", seq);
+        }
+        c.observe(&counters, "gait/lb01/events", 40);
+        let status = counters.snapshot("recorder");
+        assert_eq!(status.sequence_gaps, 3);
+        assert_eq!(status.level, StatusLevel::Warn as i32);
+        assert!(status.message.contains("3 messages missing"), "{status:?}");
+        c.observe(&counters, "gait/lb01/imu/raw", 0);
+        let status = counters.snapshot("recorder");
+        assert_eq!(status.counters.get("sequence_resets"), Some(&1.0));
+        assert!(
+            status.message.contains("1 publisher restarts"),
+            "{status:?}"
+        );
+
+        let (quiet, mut c) = (Counters::default(), Completeness::default());
+        for seq in 100..110 {
+            c.observe(&quiet, "gait/lb01/imu/raw", seq);
+        }
+        let status = quiet.snapshot("recorder");
+        assert_eq!(
+            (status.sequence_gaps, status.level),
+            (0, 0),
+            "a stream joined late is no hole"
+        );
     }
 
     #[test]

@@ -127,6 +127,9 @@ pub struct SequenceTracker {
     /// Times a key's sequence went back (its publisher restarted: what it did not compute while
     /// it was down is lost upstream, and the restart must show).
     pub resets: u64,
+    /// Places where messages were missing, and how many in all.
+    pub gaps: u64,
+    pub missing: u64,
 }
 
 impl SequenceTracker {
@@ -141,6 +144,10 @@ impl SequenceTracker {
             }
             _ => 0,
         };
+        if missing > 0 {
+            self.gaps += 1;
+            self.missing += missing;
+        }
         match self.next.get_mut(key) {
             Some(next) => *next = seq.wrapping_add(1),
             None => {
@@ -247,5 +254,6 @@ mod tests {
         assert_eq!(t.observe("a", 0), 0, "publisher restart");
         assert_eq!(t.resets, 1);
         assert_eq!(t.observe("a", 2), 1);
+        assert_eq!((t.gaps, t.missing), (2, 4));
     }
 }

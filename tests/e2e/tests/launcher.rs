@@ -147,6 +147,14 @@ fn a_restart_is_published_and_counted_downstream() {
         Some(&1.0),
         "{detector:?}"
     );
+    // The recording shows it too.
+    let info = info_json(&only_recording(&out));
+    let orientation = &info["topics"]["gait/lb01/orientation"];
+    assert_eq!(orientation["publisher_restarts"], 1, "{orientation}");
+    assert!(
+        log.contains("gait/lb01/orientation: the sequence started again"),
+        "{log}"
+    );
 }
 
 /// One run of a walk through the analysis graph, with `victim` killed (SIGKILL) at `kill_after`
@@ -360,7 +368,7 @@ fn a_recorder_stalled_for_seconds_loses_nothing() {
     let dir = tempfile::tempdir().unwrap();
     let input = dir.path().join("long.mcap");
     let n = 150_000u64;
-    still_imu_recording(&input, n);
+    still_imu_recording(&input, n, 0..0);
     let out = dir.path().join("out");
     // Stopped as soon as the replay runs, before most of its messages can have reached it.
     let (launcher, recorder) = recorder_and_replay(dir.path(), &input, &out, "", 0.0);
@@ -378,14 +386,66 @@ fn a_recorder_stalled_for_seconds_loses_nothing() {
         n,
         "{log}"
     );
+    let info = info_json(&only_recording(&out));
+    let topic = &info["topics"]["gait/lb01/imu/calibrated"];
+    assert_eq!(topic["missing_messages"], 0, "{topic}");
+    assert_eq!(topic["publisher_restarts"], 0, "{topic}");
 }
 
-/// A recording of `n` IMU samples of a unit at rest, 100 Hz, in gait/lb01/imu/calibrated.
-fn still_imu_recording(path: &Path, n: u64) {
+/// `gait info --json` of a recording.
+fn info_json(path: &Path) -> serde_json::Value {
+    let info = gait(&["info", &path.to_string_lossy(), "--json"]);
+    assert!(info.status.success(), "{}", text(&info));
+    serde_json::from_slice(&info.stdout).unwrap()
+}
+
+/// A stream that lost messages before they reached the recorder (here a replayed recording with
+/// a hole in its numbering, as a link closed and reopened leaves) is a recording with a hole:
+/// the recorder says so as it happens and counts it in its status; `gait info` finds it in the file.
+#[test]
+fn a_hole_in_a_stream_shows_in_the_recording() {
+    let dir = tempfile::tempdir().unwrap();
+    let input = dir.path().join("holed.mcap");
+    still_imu_recording(&input, 1000, 300..420);
+    let out = dir.path().join("out");
+    let (launcher, _) = recorder_and_replay(dir.path(), &input, &out, "", 0.0);
+    let output = launcher.wait_with_output().unwrap();
+    let log = text(&output);
+    assert!(output.status.success(), "{log}");
+    assert!(
+        log.contains("gait/lb01/imu/calibrated: 120 messages missing before seq 420"),
+        "{log}"
+    );
+    let recording = only_recording(&out);
+    let info = info_json(&recording);
+    let topic = &info["topics"]["gait/lb01/imu/calibrated"];
+    assert_eq!(
+        (
+            &topic["messages"],
+            &topic["missing_messages"],
+            &topic["gaps"]
+        ),
+        (&880.into(), &120.into(), &1.into()),
+        "{topic}"
+    );
+    let said = text(&gait(&["info", &recording.to_string_lossy()]));
+    assert!(said.contains("120 messages MISSING in 1 gaps"), "{said}");
+    assert!(said.contains("incomplete: 120 messages"), "{said}");
+    // The file it came from says the same.
+    let source = info_json(&input);
+    assert_eq!(
+        source["topics"]["gait/lb01/imu/calibrated"]["missing_messages"],
+        120
+    );
+}
+
+/// A recording of `n` IMU samples of a unit at rest, 100 Hz, in gait/lb01/imu/calibrated, but
+/// for those numbered in `hole` (lost before they were recorded).
+fn still_imu_recording(path: &Path, n: u64, hole: std::ops::Range<u64>) {
     use gait_schemas::v1::{Header, ImuCalibrated};
     use prost::Message;
     let mut w = gait_io::RecordingWriter::create(path, &Default::default()).unwrap();
-    for i in 0..n {
+    for i in (0..n).filter(|i| !hole.contains(i)) {
         let stamp = 1_700_000_000_000_000_000 + i * 10_000_000;
         let m = ImuCalibrated {
             header: Some(Header {
@@ -459,7 +519,7 @@ fn recorder_and_replay(
 fn a_replay_into_nothing_is_reported() {
     let dir = tempfile::tempdir().unwrap();
     let input = dir.path().join("still.mcap");
-    still_imu_recording(&input, 1000);
+    still_imu_recording(&input, 1000, 0..0);
     let out = dir.path().join("out");
     let (launcher, recorder) = recorder_and_replay(
         dir.path(),
@@ -489,4 +549,29 @@ fn a_replay_into_nothing_is_reported() {
         .unwrap_or_else(|| panic!("no count of unheard messages in\n{log}"));
     // About the 3 s the recorder was down, at 100 Hz.
     assert!((100..=600).contains(&unheard), "{unheard}\n{log}");
+    // The recordings say it too: the restarted recorder's starts past the numbers the first one
+    // holds, and the two files lack what went to no one.
+    let mut files: Vec<_> = std::fs::read_dir(&out)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "mcap"))
+        .collect();
+    files.sort();
+    let calibrated: Vec<_> = files
+        .iter()
+        .map(|f| info_json(f)["topics"]["gait/lb01/imu/calibrated"].clone())
+        .collect();
+    assert_eq!(
+        calibrated.len(),
+        1,
+        "{files:?}: one recording after the restart (the killed one is a .part)"
+    );
+    let restarted = &calibrated[0];
+    let first = restarted["first_sequence"].as_u64().unwrap();
+    assert!(first >= unheard, "{restarted}");
+    assert_eq!(
+        restarted["messages"].as_u64().unwrap(),
+        1000 - first,
+        "{restarted}"
+    );
 }

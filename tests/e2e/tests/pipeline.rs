@@ -95,6 +95,18 @@ fn replayed_walk_is_recorded_completely_and_decodes_with_embedded_schemas() {
     }
     let info = gait(&["info", &recording.to_string_lossy()]);
     assert!(info.status.success(), "{}", text(&info));
+    // Complete by the publishers' own numbering too: no message missing, no stream restarted.
+    let info = gait(&["info", &recording.to_string_lossy(), "--json"]);
+    let info: serde_json::Value = serde_json::from_slice(&info.stdout).unwrap();
+    let topics = info["topics"].as_object().unwrap();
+    assert!(topics.contains_key(WALK_TOPIC), "{info}");
+    for (topic, t) in topics {
+        assert_eq!(
+            (&t["missing_messages"], &t["publisher_restarts"]),
+            (&0.into(), &0.into()),
+            "{topic}: {t}"
+        );
+    }
 }
 
 #[test]
