@@ -545,6 +545,10 @@ pub struct Recovered {
     /// Intact messages whose channel or schema was declared only in a lost chunk (and no intact
     /// summary to name it), or whose schema this build does not know: not written.
     pub undeclared_messages: u64,
+    /// Messages the publishers numbered that lie between recovered ones of their topic but are
+    /// not in the output: lost with the damaged chunks (or before the recorder). What a killed
+    /// recorder never wrote, after its last message, no numbering can show.
+    pub missing_messages: u64,
 }
 
 /// Rewrites an unfinished (killed) or damaged recording into a complete one: every message and
@@ -576,7 +580,9 @@ pub fn recover(input: &Path, output: &Path, overwrite: bool) -> Result<Recovered
         damaged_chunks: 0,
         skipped_bytes: 0,
         undeclared_messages: 0,
+        missing_messages: 0,
     };
+    let mut sequences = gait_model::SequenceTracker::default();
     let mut channels = Channels::recovering(crate::scan::read_summary(bytes).ok());
     let mut unknown_schema = 0u64;
     let mut failure: Option<RecordingError> = None;
@@ -595,7 +601,10 @@ pub fn recover(input: &Path, output: &Path, overwrite: bool) -> Result<Recovered
                 m.publish_time,
                 m.data,
             ) {
-                Ok(()) => recovered.messages += 1,
+                Ok(()) => {
+                    recovered.messages += 1;
+                    sequences.observe(m.topic, u64::from(m.sequence));
+                }
                 // Its schema was declared only in a lost chunk: counted with the undeclared.
                 Err(RecordingError::UnknownSchema(_)) => unknown_schema += 1,
                 Err(e) => {
@@ -642,6 +651,7 @@ pub fn recover(input: &Path, output: &Path, overwrite: bool) -> Result<Recovered
     recovered.damaged_chunks = report.damaged_chunks;
     recovered.skipped_bytes = report.skipped_bytes;
     recovered.undeclared_messages = channels.undeclared + unknown_schema;
+    recovered.missing_messages = sequences.missing;
     let mut note = BTreeMap::new();
     note.insert("source".to_owned(), input.display().to_string());
     note.insert("messages".to_owned(), recovered.messages.to_string());
@@ -653,6 +663,10 @@ pub fn recover(input: &Path, output: &Path, overwrite: bool) -> Result<Recovered
     note.insert(
         "undeclared_messages".to_owned(),
         channels.undeclared.to_string(),
+    );
+    note.insert(
+        "missing_messages".to_owned(),
+        recovered.missing_messages.to_string(),
     );
     note.insert(
         "stopped_at".to_owned(),

@@ -4,6 +4,7 @@
 //! - [`quat`]: quaternion maths (nalgebra);
 //! - [`gait`]: contacts, turns, steps, strides, walking bouts and their statistics;
 //! - [`operator`]: the trait every streaming algorithm implements;
+//! - [`sequence`]: messages missing from a stream by its publisher's numbering;
 //! - [`formats`]: the JSON files (analysis, calibration, noise model) as typed structs.
 // Axis loops index several 3-vectors at once; iterators would hide the maths.
 #![allow(clippy::needless_range_loop)]
@@ -14,6 +15,7 @@ pub mod gait;
 pub mod imu;
 pub mod operator;
 pub mod quat;
+pub mod sequence;
 
 pub use axes::{AxesError, AxisMap};
 pub use gait::{
@@ -21,3 +23,4 @@ pub use gait::{
 };
 pub use imu::ImuSample;
 pub use operator::Operator;
+pub use sequence::SequenceTracker;

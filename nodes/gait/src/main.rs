@@ -119,6 +119,13 @@ async fn run(cli: Cli) -> anyhow::Result<()> {
                     r.damaged_chunks, r.skipped_bytes, r.undeclared_messages
                 );
             }
+            if r.missing_messages > 0 {
+                eprintln!(
+                    "missing: {} messages numbered by their publishers between recovered ones are not in {} (lost with the damage, or before they were recorded)",
+                    r.missing_messages,
+                    output.display()
+                );
+            }
             Ok(())
         }
         Command::Info(args) => info::run(&args),

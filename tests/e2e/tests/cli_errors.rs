@@ -652,7 +652,7 @@ fn damaged_recordings() {
     let bytes = std::fs::read(&intact).unwrap();
     let damaged_dir = dir.path().join("damaged");
     std::fs::create_dir(&damaged_dir).unwrap();
-    let mut salvaged_some = 0;
+    let (mut salvaged_some, mut accounted) = (0, 0);
     for k in 0..40 {
         let at = 8 + (bytes.len() - 40) * k / 40;
         let mut damaged = bytes.clone();
@@ -678,12 +678,30 @@ fn damaged_recordings() {
             if info.contains("CRC") || said.contains("lost:") {
                 assert!(n + total / 4 >= total, "{k}: {n} of {total}:\n{said}");
             }
+            // What the numbering says is missing is what was lost, but for messages after the
+            // last recovered one of their topic (a damaged tail), which no numbering can show.
+            let missing: u64 = said
+                .split("missing: ")
+                .nth(1)
+                .and_then(|r| r.split(' ').next())
+                .map_or(0, |v| v.parse().unwrap());
+            assert!(
+                n + missing <= total,
+                "{k}: {n} + {missing} of {total}:\n{said}"
+            );
+            if n + missing == total {
+                accounted += 1;
+            } else {
+                eprintln!("{k}: {n} + {missing} of {total}");
+            }
             salvaged_some += 1;
         } else {
             no_output(&out);
         }
     }
     assert!(salvaged_some >= 36, "{salvaged_some} of 40 recovered");
+    eprintln!("{accounted} of {salvaged_some} recovered files: every lost message counted");
+    assert!(accounted >= 36, "{accounted} of {salvaged_some}");
     // A damaged chunk: info and replay say so and how to recover.
     let mut damaged = bytes.clone();
     let middle = bytes.len() / 2;

@@ -98,6 +98,64 @@ fn killed_writer_is_recovered_up_to_last_flush() {
     assert_eq!(r.metadata().unwrap()["session"]["id"], "s2");
 }
 
+/// What a damaged chunk took is counted by the publishers' numbering: every message lost between
+/// recovered ones of its topic (two topics, each numbered on its own).
+#[test]
+fn recovery_counts_the_messages_a_damaged_chunk_took() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("f.mcap");
+    let options = WriterOptions {
+        chunk_size: 2048,
+        ..Default::default()
+    };
+    let mut w = RecordingWriter::create(&path, &options).unwrap();
+    let n = 2000u64;
+    for i in 0..n {
+        let (topic, seq) = if i % 2 == 0 {
+            ("gait/lb01/imu/raw", i / 2)
+        } else {
+            ("gait/lb02/imu/raw", i / 2)
+        };
+        w.write(
+            topic,
+            "gait.v1.ImuRaw",
+            seq as u32,
+            10 + i,
+            10 + i,
+            &imu(seq),
+        )
+        .unwrap();
+    }
+    w.finish().unwrap();
+    let bytes = std::fs::read(&path).unwrap();
+    let out = dir.path().join("out.mcap");
+    let whole = recover(&path, &out, false).unwrap();
+    assert_eq!((whole.messages, whole.missing_messages), (n, 0));
+    // In the records of the fifth chunk (an MCAP record: opcode, u64 length, body).
+    let (mut at, mut chunks) = (8usize, Vec::new());
+    while at + 9 <= bytes.len() {
+        let len = u64::from_le_bytes(bytes[at + 1..at + 9].try_into().unwrap()) as usize;
+        if bytes[at] == 0x06 {
+            chunks.push(at);
+        }
+        at += 9 + len;
+    }
+    assert!(chunks.len() > 10, "{} chunks", chunks.len());
+    let mut damaged = bytes.clone();
+    damaged[chunks[4] + 200] ^= 0x40;
+    let input = dir.path().join("damaged.mcap");
+    std::fs::write(&input, &damaged).unwrap();
+    let rec = recover(&input, &out, true).unwrap();
+    assert!(rec.damaged_chunks >= 1 && rec.messages < n, "{rec:?}");
+    assert_eq!(rec.undeclared_messages, 0, "{rec:?}");
+    assert_eq!(rec.missing_messages, n - rec.messages, "{rec:?}");
+    let meta = Recording::open(&out).unwrap().metadata().unwrap();
+    assert_eq!(
+        meta["recovery"]["missing_messages"],
+        (n - rec.messages).to_string()
+    );
+}
+
 /// `gait recover NAME.mcap.part -o NAME.mcap` (and the default output, the same name) leaves
 /// the input as it was; an output that is the input is refused, also with `--overwrite`.
 #[test]
