@@ -11,7 +11,7 @@ use rusqlite::{Connection, params};
 pub const DATABASE: &str = ".gait-catalogue.sqlite";
 
 /// The index's layout (SQLite's user_version): 2 has a row per unit of a file.
-const LAYOUT: i64 = 2;
+const LAYOUT: i64 = 3;
 
 #[derive(clap::Args, Debug, Clone)]
 pub struct SessionsArgs {
@@ -58,6 +58,10 @@ pub struct Session {
     /// Units whose IMU streams the file holds: a lab's one recording of several patients' units
     /// is one session per unit (`device` is the unit, the counts are its own).
     pub units_in_file: u64,
+    /// Messages of the session's streams that their publishers numbered but the file lacks
+    /// (lost on the way to the recorder, or with a damaged chunk that `gait recover` passed
+    /// over): from the recorder's `completeness` metadata, or the `recovery` of a recovered file.
+    pub missing_messages: u64,
 }
 
 fn open(path: &Path) -> anyhow::Result<Connection> {
@@ -83,7 +87,8 @@ fn open(path: &Path) -> anyhow::Result<Connection> {
             start_time TEXT NOT NULL, duration_s REAL NOT NULL, device TEXT NOT NULL,
             subject TEXT NOT NULL, protocol TEXT NOT NULL, notes TEXT NOT NULL, leg_length_m REAL,
             session_id TEXT NOT NULL, messages INTEGER NOT NULL, steps INTEGER NOT NULL,
-            bouts INTEGER NOT NULL, units_in_file INTEGER NOT NULL, PRIMARY KEY (file, device));",
+            bouts INTEGER NOT NULL, units_in_file INTEGER NOT NULL, missing_messages INTEGER NOT NULL,
+            PRIMARY KEY (file, device));",
     ))
     .with_context(|| {
         format!(
@@ -209,7 +214,25 @@ fn read_session(
         steps: count("/steps"),
         bouts: count("/bouts"),
         units_in_file: 1,
+        missing_messages: missing_messages(meta, prefix.as_deref()),
     })
+}
+
+/// What the file's metadata says is missing from it (of `prefix`'s topics, or all): a
+/// recovered file's `recovery` counts every gap of what it holds, else the recorder's
+/// `completeness` what it saw on the way.
+fn missing_messages(
+    meta: &BTreeMap<String, BTreeMap<String, String>>,
+    prefix: Option<&str>,
+) -> u64 {
+    let Some(m) = meta.get("recovery").or_else(|| meta.get("completeness")) else {
+        return 0;
+    };
+    m.iter()
+        .filter_map(|(k, v)| Some((k.strip_prefix("missing/")?, v)))
+        .filter(|(topic, _)| prefix.is_none_or(|p| topic.starts_with(p)))
+        .filter_map(|(_, v)| v.parse::<u64>().ok())
+        .sum()
 }
 
 /// Brings the index of `dir` up to date; returns (read again, dropped, unreadable files).
@@ -248,10 +271,10 @@ pub fn refresh(dir: &Path, database: &Path) -> anyhow::Result<(usize, usize, Vec
                 tx.execute("DELETE FROM recordings WHERE file = ?1", params![file])?;
                 for s in sessions {
                     tx.execute(
-                        "INSERT INTO recordings VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, ?14, ?15)",
+                        "INSERT INTO recordings VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, ?14, ?15, ?16)",
                         params![s.file, size, mtime, s.start_time, s.duration_s, s.device, s.subject, s.protocol, s.notes,
                             s.leg_length_m, s.session_id, s.messages as i64, s.steps as i64, s.bouts as i64,
-                            s.units_in_file as i64],
+                            s.units_in_file as i64, s.missing_messages as i64],
                     )?;
                 }
                 read += 1;
@@ -296,7 +319,7 @@ pub fn query(args: &SessionsArgs) -> anyhow::Result<Vec<Session>> {
         .map(|s| day(s, "--until"))
         .transpose()?;
     let mut st = db.prepare(
-        "SELECT file, start_time, duration_s, device, subject, protocol, notes, leg_length_m, session_id, messages, steps, bouts, units_in_file
+        "SELECT file, start_time, duration_s, device, subject, protocol, notes, leg_length_m, session_id, messages, steps, bouts, units_in_file, missing_messages
          FROM recordings
          WHERE (?1 IS NULL OR subject = ?1) AND (?2 IS NULL OR protocol = ?2) AND (?3 IS NULL OR device = ?3)
            AND (?4 IS NULL OR substr(start_time, 1, 10) >= ?4) AND (?5 IS NULL OR substr(start_time, 1, 10) <= ?5)
@@ -319,6 +342,7 @@ pub fn query(args: &SessionsArgs) -> anyhow::Result<Vec<Session>> {
                 steps: r.get::<_, i64>(10)? as u64,
                 bouts: r.get::<_, i64>(11)? as u64,
                 units_in_file: r.get::<_, i64>(12)? as u64,
+                missing_messages: r.get::<_, i64>(13)? as u64,
             })
         },
     )?;
@@ -356,12 +380,20 @@ pub fn run(args: &SessionsArgs) -> anyhow::Result<Listing> {
         });
     }
     let mut s = format!(
-        "{:<26} {:>8} {:<8} {:<10} {:<12} {:>6} {:>5}  {}\n",
-        "start (UTC)", "minutes", "device", "subject", "protocol", "steps", "bouts", "file"
+        "{:<26} {:>8} {:<8} {:<10} {:<12} {:>6} {:>5} {:>7}  {}\n",
+        "start (UTC)",
+        "minutes",
+        "device",
+        "subject",
+        "protocol",
+        "steps",
+        "bouts",
+        "missing",
+        "file"
     );
     for x in &sessions {
         s.push_str(&format!(
-            "{:<26} {:>8.1} {:<8} {:<10} {:<12} {:>6} {:>5}  {}\n",
+            "{:<26} {:>8.1} {:<8} {:<10} {:<12} {:>6} {:>5} {:>7}  {}\n",
             x.start_time.chars().take(25).collect::<String>(),
             x.duration_s / 60.0,
             x.device,
@@ -369,7 +401,14 @@ pub fn run(args: &SessionsArgs) -> anyhow::Result<Listing> {
             x.protocol,
             x.steps,
             x.bouts,
+            x.missing_messages,
             x.file
+        ));
+    }
+    let incomplete = sessions.iter().filter(|x| x.missing_messages > 0).count();
+    if incomplete > 0 {
+        s.push_str(&format!(
+            "{incomplete} session(s) lack messages their publishers numbered (`missing`): see `gait info FILE`\n"
         ));
     }
     s.push_str(&format!(

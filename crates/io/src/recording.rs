@@ -668,6 +668,9 @@ pub fn recover(input: &Path, output: &Path, overwrite: bool) -> Result<Recovered
         "missing_messages".to_owned(),
         recovered.missing_messages.to_string(),
     );
+    for (topic, n) in sequences.missing_by_key() {
+        note.insert(format!("missing/{topic}"), n.to_string());
+    }
     note.insert(
         "stopped_at".to_owned(),
         report.first_damage.unwrap_or_else(|| "end of file".into()),

@@ -7,6 +7,8 @@ use std::collections::HashMap;
 #[derive(Debug, Default)]
 pub struct SequenceTracker {
     next: HashMap<String, u64>,
+    /// Messages missing per key (keys with none are absent).
+    missing_by_key: HashMap<String, u64>,
     /// Times a key's sequence went back (its publisher restarted: what it did not compute while
     /// it was down is lost upstream, and the restart must show).
     pub resets: u64,
@@ -30,6 +32,7 @@ impl SequenceTracker {
         if missing > 0 {
             self.gaps += 1;
             self.missing += missing;
+            *self.missing_by_key.entry(key.to_owned()).or_default() += missing;
         }
         match self.next.get_mut(key) {
             Some(next) => *next = seq.wrapping_add(1),
@@ -38,6 +41,11 @@ impl SequenceTracker {
             }
         }
         missing
+    }
+
+    /// Messages missing per key, for the keys that miss some.
+    pub fn missing_by_key(&self) -> impl Iterator<Item = (&str, u64)> {
+        self.missing_by_key.iter().map(|(k, &n)| (k.as_str(), n))
     }
 }
 
@@ -59,5 +67,6 @@ mod tests {
         assert_eq!(t.resets, 1);
         assert_eq!(t.observe("a", 2), 1);
         assert_eq!((t.gaps, t.missing), (2, 4));
+        assert_eq!(t.missing_by_key().collect::<Vec<_>>(), [("a", 4)]);
     }
 }

@@ -215,7 +215,6 @@ pub async fn run(args: RecordArgs) -> anyhow::Result<RecordOutcome> {
         let counters = counters.clone();
         receivers.push(tokio::spawn(async move {
             let mut warned = std::collections::HashSet::new();
-            let mut completeness = Completeness::default();
             while let Ok(sample) = subscriber.recv_async().await {
                 let log_time = clock.now_ns();
                 counters.messages_in.fetch_add(1, Ordering::Relaxed);
@@ -239,18 +238,14 @@ pub async fn run(args: RecordArgs) -> anyhow::Result<RecordOutcome> {
                 } else {
                     HeaderOnly::decode(data.as_slice())
                 };
-                let seq = match header {
-                    Ok(h) => h.header.map(|h| h.seq),
+                // MCAP's sequence field is 32 bits.
+                let sequence = match header {
+                    Ok(h) => h.header.map_or(0, |h| h.seq as u32),
                     Err(_) => {
                         skip(&counters, "undecodable", &topic, &mut warned, Some(&schema));
                         continue;
                     }
                 };
-                if let Some(seq) = seq {
-                    completeness.observe(&counters, &topic, seq);
-                }
-                // MCAP's sequence field is 32 bits.
-                let sequence = seq.unwrap_or(0) as u32;
                 let publish_time = sample
                     .timestamp()
                     .and_then(|t| {
@@ -335,15 +330,35 @@ pub async fn run(args: RecordArgs) -> anyhow::Result<RecordOutcome> {
 /// What the publishers' sequence numbers say of the streams recorded: messages lost on the way
 /// (a link closed and reopened, a router restarted) are not in the recording, and a publisher
 /// that restarted computed nothing while it was down. Both are counted in the status
-/// (`sequence_gaps`, `sequence_resets`) and warned about; `gait info` finds them in the file.
+/// (`sequence_gaps`, `sequence_resets`), warned about, and written at the end as the file's
+/// `completeness` metadata (which `gait sessions` lists); `gait info` finds them in the file.
 #[derive(Default)]
 struct Completeness {
     sequences: SequenceTracker,
 }
 
 impl Completeness {
-    /// Warned about one by one up to this many times per task, then only counted.
+    /// Warned about one by one up to this many times, then only counted.
     const WARNINGS: u64 = 10;
+
+    /// `missing_messages` and `publisher_restarts` in all, and the messages missing per topic
+    /// (`missing/TOPIC`, for the topics that miss some).
+    fn metadata(&self) -> BTreeMap<String, String> {
+        let mut m: BTreeMap<String, String> = self
+            .sequences
+            .missing_by_key()
+            .map(|(topic, n)| (format!("missing/{topic}"), n.to_string()))
+            .collect();
+        m.insert(
+            "missing_messages".to_owned(),
+            self.sequences.missing.to_string(),
+        );
+        m.insert(
+            "publisher_restarts".to_owned(),
+            self.sequences.resets.to_string(),
+        );
+        m
+    }
 
     fn observe(&mut self, counters: &Counters, topic: &str, seq: u64) {
         let (gaps, resets) = (self.sequences.gaps, self.sequences.resets);
@@ -460,6 +475,8 @@ fn spawn_writer(
         .spawn(move || {
             let mut written = 0u64;
             let mut dirty = false;
+            // In the order written: what the file holds.
+            let mut completeness = Completeness::default();
             while let Some(item) = rx.blocking_recv() {
                 match item {
                     Item::Message {
@@ -476,6 +493,7 @@ fn spawn_writer(
                             counters.report(StatusLevel::Error, e.to_string());
                             return Err(e.into());
                         }
+                        completeness.observe(&counters, &topic, u64::from(sequence));
                         counters.messages_out.fetch_add(1, Ordering::Relaxed);
                         counters.count("bytes_in", data.len() as f64);
                         written += 1;
@@ -491,6 +509,7 @@ fn spawn_writer(
                     Item::Flush => {}
                 }
             }
+            writer.write_metadata("completeness", completeness.metadata())?;
             let messages = writer.messages().clone();
             let path = writer.finish()?;
             Ok((path, messages))
@@ -551,6 +570,10 @@ mod tests {
         assert_eq!(status.sequence_gaps, 3);
         assert_eq!(status.level, StatusLevel::Warn as i32);
         assert!(status.message.contains("3 messages missing"), "{status:?}");
+        let meta = c.metadata();
+        assert_eq!(meta["missing_messages"], "3");
+        assert_eq!(meta["missing/gait/lb01/imu/raw"], "3");
+        assert!(!meta.contains_key("missing/gait/lb01/events"), "{meta:?}");
         c.observe(&counters, "gait/lb01/imu/raw", 0);
         let status = counters.snapshot("recorder");
         assert_eq!(status.counters.get("sequence_resets"), Some(&1.0));

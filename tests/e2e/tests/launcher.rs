@@ -431,6 +431,16 @@ fn a_hole_in_a_stream_shows_in_the_recording() {
     let said = text(&gait(&["info", &recording.to_string_lossy()]));
     assert!(said.contains("120 messages MISSING in 1 gaps"), "{said}");
     assert!(said.contains("incomplete: 120 messages"), "{said}");
+    // The recorder wrote what it saw into the file, and the catalogue lists it.
+    assert_eq!(
+        info["metadata"]["completeness"]["missing/gait/lb01/imu/calibrated"], "120",
+        "{info}"
+    );
+    let listed = gait(&["sessions", &out.to_string_lossy(), "--json"]);
+    let listed: serde_json::Value = serde_json::from_slice(&listed.stdout).unwrap();
+    assert_eq!(listed[0]["missing_messages"], 120, "{listed}");
+    let table = text(&gait(&["sessions", &out.to_string_lossy()]));
+    assert!(table.contains("1 session(s) lack messages"), "{table}");
     // The file it came from says the same.
     let source = info_json(&input);
     assert_eq!(

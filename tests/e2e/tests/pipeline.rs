@@ -89,6 +89,7 @@ fn replayed_walk_is_recorded_completely_and_decodes_with_embedded_schemas() {
         (Some("lb01"), Some("S018")),
         "{listed}"
     );
+    assert_eq!(listed[0]["missing_messages"], 0, "{listed}");
 
     if let Some(counts) = python_counts(&recording) {
         assert_eq!(counts[WALK_TOPIC], original.len() as u64);
