@@ -10,7 +10,8 @@ use rusqlite::{Connection, params};
 
 pub const DATABASE: &str = ".gait-catalogue.sqlite";
 
-/// The index's layout (SQLite's user_version): 2 has a row per unit of a file.
+/// The index's layout (SQLite's user_version): 2 has a row per unit of a file, 3 the
+/// messages each session lacks.
 const LAYOUT: i64 = 3;
 
 #[derive(clap::Args, Debug, Clone)]
