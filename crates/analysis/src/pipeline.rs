@@ -122,6 +122,7 @@ pub fn motion(e: &Estimate) -> (MotionSample, PelvisSample) {
             vertical_acc_mps2: e.earth_acc.z,
             yaw_rate_radps: yaw_rate,
             horizontal_acc_mps2: gait_events::horizontal_in_sensor(q, a),
+            up_in_sensor: gait_events::up_in_sensor(q),
         },
         PelvisSample {
             t_s: e.t_s,
@@ -265,4 +266,115 @@ pub fn analyze(config: &AnalysisConfig, samples: &[ImuSample]) -> Analysis {
         p.push(*s);
     }
     p.finish()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use gait_model::Side;
+
+    /// A trial of the shared data (`None`, with a SKIPPED line, when they are not beside the
+    /// repository; in CI, where they must be, a failure).
+    fn shared_trial(name: &str) -> Option<Vec<ImuSample>> {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../../../shared/data")
+            .join(name);
+        if !path.exists() {
+            assert!(
+                std::env::var_os("GAIT_REQUIRE_ALL").is_none(),
+                "GAIT_REQUIRE_ALL is set but {} is missing",
+                path.display()
+            );
+            eprintln!("SKIPPED: {} not found", path.display());
+            return None;
+        }
+        let input = gait_io::read_input(&path, &gait_io::ReadOptions::default()).unwrap();
+        Some(input.samples)
+    }
+
+    /// The initial contacts (time, side, confidence) of the detector on `estimates`, the yaw
+    /// rate's sign turned over when `yaw_sign` is −1, and how many sides went against the
+    /// yaw rule.
+    fn contacts(estimates: &[Estimate], yaw_sign: f64) -> (Vec<(f64, Side, f64)>, u64) {
+        let mut detector = EventDetector::new(DetectorParams::default());
+        let mut out = Vec::new();
+        for e in estimates {
+            let (mut m, _) = motion(e);
+            m.yaw_rate_radps *= yaw_sign;
+            detector.push_into(m, &mut out);
+        }
+        out.extend(detector.finish());
+        let ics = out
+            .into_iter()
+            .filter_map(|d| match d {
+                Detection::Event(e) if e.kind == gait_model::EventKind::InitialContact => {
+                    Some((e.t_s, e.side, e.side_confidence))
+                }
+                _ => None,
+            })
+            .collect();
+        (ics, detector.counters.sides_against_yaw_rule)
+    }
+
+    /// Three of the 19 adults of issue 22's check yaw their pelvis against McCamley's rule, and
+    /// the yaw rule then reverses all their sides. Such a person is made here from real walks by
+    /// turning the yaw rate's sign over at the detector's input (the sway and the pendulum as
+    /// recorded, no axes given): the sides stay the walk's — the pendulum's forward outweighs
+    /// the yaw rule — but are less sure. Before the pendulum cue every side was reversed.
+    #[test]
+    fn the_sides_hold_for_a_pelvis_that_yaws_the_other_way() {
+        for trial in [
+            "mobgap-lab/HA-001_Test11_Trial1.imu.csv",
+            "mobgap-lab/MS-001_Test11_Trial1.imu.csv",
+            "ipol-patients/CLUBFOOT-POSTOP.imu.csv",
+            "ipol-patients/MS-EDSS6.imu.csv",
+        ] {
+            let Some(samples) = shared_trial(trial) else {
+                return;
+            };
+            // `gait analyze`'s defaults, no axes.
+            #[derive(clap::Parser)]
+            struct Command {
+                #[command(flatten)]
+                options: crate::analyze::AnalysisOptions,
+            }
+            let options = <Command as clap::Parser>::parse_from(["gait-analyze"]).options;
+            let config = crate::analyze::config(&options).unwrap();
+            let estimates = crate::orientation::estimate(&config.orientation, &samples);
+            let (recorded, against_recorded) = contacts(&estimates, 1.0);
+            let (reversed, against_reversed) = contacts(&estimates, -1.0);
+            assert_eq!(
+                recorded.len(),
+                reversed.len(),
+                "{trial}: the contacts change"
+            );
+            assert!(recorded.len() > 40, "{trial}: {} contacts", recorded.len());
+            let same = recorded
+                .iter()
+                .zip(&reversed)
+                .filter(|(a, b)| a.1 == b.1)
+                .count() as f64
+                / recorded.len() as f64;
+            assert!(same >= 0.9, "{trial}: {same:.2} of the sides stay");
+            assert_eq!(
+                against_recorded, 0,
+                "{trial}: the yaw rule holds as recorded"
+            );
+            assert!(against_reversed > 0, "{trial}");
+            let median = |c: &[(f64, Side, f64)]| {
+                let mut v: Vec<f64> = c.iter().map(|c| c.2).collect();
+                v.sort_by(f64::total_cmp);
+                v[v.len() / 2]
+            };
+            let (sure, unsure) = (median(&recorded), median(&reversed));
+            eprintln!(
+                "{trial}: {} contacts, {same:.2} of the sides the same with the yaw rate reversed, {against_reversed} decided against the yaw rule; median confidence {sure:.2} / {unsure:.2}",
+                recorded.len()
+            );
+            assert!(
+                unsure < sure && unsure < 0.9,
+                "{trial}: median confidence {sure:.2} as recorded, {unsure:.2} reversed"
+            );
+        }
+    }
 }

@@ -4,7 +4,7 @@
 //! method is `gait_events::detector`'s, the early contacts `gait_events::early`'s.
 use gait_events::{
     Detection, DetectorParams, EarlyContacts, EventDetector, GaitEvent, MotionSample,
-    horizontal_in_sensor, yaw_rate,
+    horizontal_in_sensor, up_in_sensor, yaw_rate,
 };
 use gait_model::{EventKind, Side};
 use gait_runtime::{Counters, NodeOperator, Outbox, Wiring};
@@ -35,6 +35,7 @@ pub fn motion_sample(m: &Orientation, t_s: f64) -> MotionSample {
         horizontal_acc_mps2: m
             .earth_acc_mps2
             .map_or([f64::NAN; 3], |a| horizontal_in_sensor(q, [a.x, a.y, a.z])),
+        up_in_sensor: up_in_sensor(q),
     }
 }
 
@@ -237,6 +238,7 @@ impl NodeOperator for EventDetectorNode {
         status.set("interpolated_samples", c.interpolated_samples as f64);
         status.set("long_gaps", c.long_gaps as f64);
         status.set("sides_outvoted", c.sides_outvoted as f64);
+        status.set("sides_against_yaw_rule", c.sides_against_yaw_rule as f64);
         status.set("initiation_dropped", c.initiation_dropped as f64);
         status.set("unstamped_samples", self.unstamped as f64);
         let e = self.early.counters;

@@ -1157,7 +1157,7 @@ fn the_table_shows_pelvis_ranges_only_with_the_axes() {
     let without = String::from_utf8_lossy(&without.stdout).into_owned();
     assert!(!without.contains("pelvic"));
     assert!(
-        without.contains("without --axes the right foot is told from the pelvis's yaw rate"),
+        without.contains("without --axes which way is right is weighed from the pelvis's yaw rate"),
         "{without}"
     );
 }

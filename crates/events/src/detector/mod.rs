@@ -20,7 +20,7 @@ mod turns;
 use std::collections::VecDeque;
 
 use gait_model::{GaitEvent, Side, Turn};
-use sides::SideCues;
+use sides::{SideCues, SideEvidence};
 
 use crate::signal::{self, Kernels};
 use buffer::Window;
@@ -38,6 +38,9 @@ pub struct MotionSample {
     /// mounting is known), m/s² ([`gait_model::quat::horizontal_in_sensor`]): the trunk's sway,
     /// in a frame that turns with the body.
     pub horizontal_acc_mps2: [f64; 3],
+    /// The earth's vertical in the sensor's axes ([`gait_model::quat::up_in_sensor`]): with the
+    /// sway's axis it makes the forward direction whose sign the pendulum tells (the sides).
+    pub up_in_sensor: [f64; 3],
 }
 
 /// The side a yaw-rate band value says (McCamley's sign: right when > 0).
@@ -158,8 +161,7 @@ impl Default for DetectorParams {
 #[derive(Debug, Clone, Copy)]
 struct FoundContact {
     t_s: f64,
-    yaw_band: f64,
-    sway: [f64; 3],
+    cues: SideEvidence,
     step_period_s: f64,
     /// The acceleration peak's height above the lower of the minima a step before and after it.
     prominence: f64,
@@ -213,6 +215,9 @@ pub struct DetectorCounters {
     pub turns: u64,
     /// Contacts whose side the neighbours' vote changed from their own yaw rate's.
     pub sides_outvoted: u64,
+    /// Contacts whose side was decided with the session's sign against the yaw rate's rule
+    /// (the pendulum's forward said otherwise; without axes, McCamley's sign reversed).
+    pub sides_against_yaw_rule: u64,
     /// A bout's first contacts dropped as the weight shift before the first step.
     pub initiation_dropped: u64,
 }
@@ -364,7 +369,8 @@ impl EventDetector {
         if !(s.t_s.is_finite()
             && s.vertical_acc_mps2.is_finite()
             && s.yaw_rate_radps.is_finite()
-            && s.horizontal_acc_mps2.iter().all(|v| v.is_finite()))
+            && s.horizontal_acc_mps2.iter().all(|v| v.is_finite())
+            && s.up_in_sensor.iter().all(|v| v.is_finite()))
             || last.is_some_and(|(t, ..)| s.t_s <= t)
         {
             self.counters.skipped_non_finite += 1;
@@ -402,6 +408,7 @@ impl EventDetector {
                         lerp(lav, s.vertical_acc_mps2),
                         lerp(lyaw, s.yaw_rate_radps),
                         [lerp(lh[0], h[0]), lerp(lh[1], h[1]), lerp(lh[2], h[2])],
+                        s.up_in_sensor,
                     );
                 }
             }
@@ -411,6 +418,7 @@ impl EventDetector {
             s.vertical_acc_mps2,
             s.yaw_rate_radps,
             s.horizontal_acc_mps2,
+            s.up_in_sensor,
         );
         if self.fs.is_none() {
             if self.window.len() < 16 {
@@ -492,8 +500,9 @@ impl EventDetector {
     }
 
     /// One sample into the window and the gate (which starts once the rate is known).
-    fn add(&mut self, t: f64, av: f64, yaw: f64, horizontal: [f64; 3]) {
-        self.window.push(t, av, yaw, horizontal, self.p.sway_leak_s);
+    fn add(&mut self, t: f64, av: f64, yaw: f64, horizontal: [f64; 3], up: [f64; 3]) {
+        self.window
+            .push(t, av, yaw, horizontal, up, self.p.sway_leak_s);
         if self.fs.is_some() {
             self.scratch.gate.push(t, av, yaw);
         }
@@ -660,7 +669,14 @@ impl EventDetector {
                     signal::smooth_at(v, &side_kernel, i) - signal::smooth_at(v, &side_trend, i)
                 })
             });
-            self.initial_contact(t[j], band, sway, step_period_s, height, now, out);
+            let cues = SideEvidence {
+                yaw_band: band,
+                sway,
+                // The step before the contact: the pendulum's exchange over it.
+                pendulum: window.pendulum_between(j.saturating_sub(step), j),
+                up: window.last_up(),
+            };
+            self.initial_contact(t[j], cues, step_period_s, height, now, out);
         }
     }
 }
@@ -707,6 +723,7 @@ pub(crate) fn walking_sample(t: f64, step: f64) -> MotionSample {
         vertical_acc_mps2: 1.5 * (2.0 * pi * t / step).sin(),
         yaw_rate_radps: 20f64.to_radians() * (pi * t / step).cos(),
         horizontal_acc_mps2: [0.0, 0.1 * pi / step * (pi * t / step).sin(), 0.0],
+        up_in_sensor: [0.0, 0.0, 1.0],
     }
 }
 

@@ -11,8 +11,7 @@ impl EventDetector {
     pub(super) fn initial_contact(
         &mut self,
         t_s: f64,
-        yaw_band: f64,
-        sway: [f64; 3],
+        cues: SideEvidence,
         step_period_s: f64,
         prominence: f64,
         now: f64,
@@ -38,8 +37,7 @@ impl EventDetector {
         self.last_ic = Some(LastContact { t_s, step_period_s });
         let found = FoundContact {
             t_s,
-            yaw_band,
-            sway,
+            cues,
             step_period_s,
             prominence,
             fc_t_s,
@@ -120,12 +118,12 @@ impl EventDetector {
         });
         self.event_index += 1;
         self.counters.initial_contacts += 1;
-        self.sides.learn(c.yaw_band, c.sway);
+        self.sides.learn(&c.cues);
         self.chain.push_back(HeldContact {
             ic: GaitEvent {
                 t_s: c.t_s,
                 kind: EventKind::InitialContact,
-                side: side_of(self.sides.evidence(c.sway)),
+                side: side_of(self.sides.evidence(c.cues.sway)),
                 bout: c.bout,
                 index: self.event_index,
                 step_period_s: c.step_period_s,
@@ -136,7 +134,7 @@ impl EventDetector {
             // A bout's first contact has a final contact before it only when a weight shift
             // before it was dropped: the foot that lands is the one that left.
             fc_own_side: c.starts_bout,
-            sway: c.sway,
+            sway: c.cues.sway,
             released: false,
         });
         self.release(false, now, out);
@@ -163,9 +161,12 @@ impl EventDetector {
                     if (i + j) % 2 == 0 { b } else { -b }
                 })
                 .fold((0.0, 0.0), |(v, w), b| (v + b, w + b.abs()));
+            let side = side_of(vote);
+            if side != Side::Unknown && self.sides.against_yaw_rule() {
+                self.counters.sides_against_yaw_rule += 1;
+            }
             let h = &mut self.chain[i];
             h.released = true;
-            let side = side_of(vote);
             let confidence = if side == Side::Unknown {
                 0.0
             } else {
@@ -174,6 +175,7 @@ impl EventDetector {
             if side != h.ic.side {
                 self.counters.sides_outvoted += 1;
             }
+
             if let Some(mut fc) = h.fc {
                 // After a contact of one foot, the other foot leaves the ground.
                 (fc.side, fc.side_confidence) = if h.fc_own_side {
@@ -213,22 +215,45 @@ impl EventDetector {
 pub(super) const YAW_SIGN_HOLDS: f64 = 0.85;
 /// The prior that `--axes` (or a recording's body frame) says the mounting right.
 const AXES_RIGHT: f64 = 0.95;
+/// The prior that a person's walk exchanges forward speed for height as an inverted pendulum
+/// does (slowest at the top of the step: Cavagna 1976): true of walking in general, and of
+/// every trial of mobgap-lab and ipol-patients (10 of 10, 5 people, a patient at EDSS 7 among
+/// them); a prior, not fitted.
+const PENDULUM_HOLDS: f64 = 0.95;
+
+/// What a contact says about its side: McCamley's yaw band, the trunk's sway velocity and,
+/// over the step before it, the pendulum's product of horizontal acceleration and vertical
+/// velocity (all in the sensor's axes), with the vertical there.
+#[derive(Debug, Clone, Copy, Default)]
+pub(crate) struct SideEvidence {
+    pub yaw_band: f64,
+    pub sway: [f64; 3],
+    pub pendulum: [f64; 3],
+    pub up: [f64; 3],
+}
 
 /// The side of a contact from the trunk's sway: its velocity at the contact points to the foot
 /// that lands (the centre of mass moves over the new stance foot), along a direction fixed to
-/// the body. With body axes that direction is the body's right; otherwise it is learned over
-/// the session as the sway that comes with McCamley's yaw-rate sign, so the yaw rate decides
-/// only the one sign of the whole session, the sway each contact. The confidence says how sure
-/// that sign is: learned from the yaw rate it is as sure as the yaw rule is across people; from
-/// the axes it is surer when the yaw rate agrees, and less when this person's does not.
+/// the body. With body axes that direction is the body's right; otherwise its axis is learned
+/// over the session as the sway that comes with McCamley's yaw-rate sign. Which way along it
+/// is right — the session's one sign — is then weighed from two cues of different physics: the
+/// yaw rule (it holds for most people, not all) and the inverted pendulum (walking is slowest
+/// at the top of each step, so the horizontal acceleration against the vertical velocity points
+/// backwards; backwards and up give the right). The confidence says how sure that sign is.
 #[derive(Debug, Clone, Copy, Default)]
 pub(super) struct SideCues {
-    /// Which way the sway velocity points when the right foot lands, in the sensor's axes.
+    /// Which way the sway velocity points when the right foot lands (by the yaw rule), in the
+    /// sensor's axes.
     sway_right: [f64; 3],
     body_axes: bool,
     /// Contacts with both cues, and those whose yaw-rate sign says the sway's side.
     contacts: f64,
     yaw_agrees: f64,
+    /// The pendulum's products summed over the steps, their second moments (xx, xy, xz, yy,
+    /// yz, zz: the spread of one step's) and the vertical summed at the contacts.
+    pendulum: [f64; 3],
+    pendulum_moments: [f64; 6],
+    up: [f64; 3],
 }
 
 impl SideCues {
@@ -238,34 +263,82 @@ impl SideCues {
         self.sway_right = [0.0, -1.0, 0.0];
     }
 
-    /// The sway towards the right foot: > 0 for right (0 until a direction is known).
-    pub fn evidence(&self, sway: [f64; 3]) -> f64 {
+    /// The sway along the direction the yaw rule (or the axes) calls right.
+    fn along(&self, sway: [f64; 3]) -> f64 {
         let n = norm(self.sway_right);
         if n > 0.0 {
-            (0..3).map(|k| sway[k] * self.sway_right[k]).sum::<f64>() / n
+            dot(sway, self.sway_right) / n
         } else {
             0.0
         }
     }
 
-    /// A contact found: its cues join the session's.
-    pub fn learn(&mut self, yaw_band: f64, sway: [f64; 3]) {
-        if !self.body_axes {
-            let sign = yaw_band.signum();
-            for (w, v) in self.sway_right.iter_mut().zip(sway) {
-                *w += sign * v;
-            }
-        }
-        let along = self.evidence(sway);
-        if along != 0.0 && yaw_band != 0.0 {
-            self.contacts += 1.0;
-            if along.signum() == yaw_band.signum() {
-                self.yaw_agrees += 1.0;
-            }
+    /// The sway towards the right foot: > 0 for right (0 until a direction is known).
+    pub fn evidence(&self, sway: [f64; 3]) -> f64 {
+        let along = self.along(sway);
+        if self.against_yaw_rule() {
+            -along
+        } else {
+            along
         }
     }
 
-    /// The probability that the session's sign (which way is right) is right.
+    /// A contact found: its cues join the session's.
+    pub fn learn(&mut self, c: &SideEvidence) {
+        if !self.body_axes {
+            let sign = c.yaw_band.signum();
+            for (w, v) in self.sway_right.iter_mut().zip(c.sway) {
+                *w += sign * v;
+            }
+        }
+        let along = self.along(c.sway);
+        if along != 0.0 && c.yaw_band != 0.0 {
+            self.contacts += 1.0;
+            if along.signum() == c.yaw_band.signum() {
+                self.yaw_agrees += 1.0;
+            }
+        }
+        let p = c.pendulum;
+        self.pendulum = [0, 1, 2].map(|k| self.pendulum[k] + p[k]);
+        self.up = [0, 1, 2].map(|k| self.up[k] + c.up[k]);
+        let m = [
+            p[0] * p[0],
+            p[0] * p[1],
+            p[0] * p[2],
+            p[1] * p[1],
+            p[1] * p[2],
+            p[2] * p[2],
+        ];
+        for (s, m) in self.pendulum_moments.iter_mut().zip(m) {
+            *s += m;
+        }
+    }
+
+    /// How many standard errors the steps' pendulum products point backwards of the forward
+    /// that the sway's right implies (up × right): > 0 says that right is right, < 0 that it
+    /// is left; 0 without steps.
+    pub fn pendulum_z(&self) -> f64 {
+        let forward = cross(self.up, self.sway_right);
+        let n = norm(forward);
+        if n == 0.0 {
+            return 0.0;
+        }
+        let f = forward.map(|v| v / n);
+        let m = &self.pendulum_moments;
+        let spread = f[0] * f[0] * m[0]
+            + 2.0 * f[0] * f[1] * m[1]
+            + 2.0 * f[0] * f[2] * m[2]
+            + f[1] * f[1] * m[3]
+            + 2.0 * f[1] * f[2] * m[4]
+            + f[2] * f[2] * m[5];
+        if spread > 0.0 {
+            -dot(self.pendulum, f) / spread.sqrt()
+        } else {
+            0.0
+        }
+    }
+
+    /// The probability that the direction the yaw rule (or the axes) calls right is right.
     fn sign_right(&self) -> f64 {
         // How surely the contacts so far say that the yaw rate agrees with the sway (a
         // logistic approximation of the normal's tail).
@@ -275,8 +348,8 @@ impl SideCues {
         } else {
             0.0
         };
-        let agrees = 1.0 / (1.0 + (-1.7 * z).exp());
-        if self.body_axes {
+        let agrees = logistic(z);
+        let prior = if self.body_axes {
             // Bayes over "the axes are right" and "the yaw rule holds for this person".
             let (a, y) = (AXES_RIGHT, YAW_SIGN_HOLDS);
             let if_agree = a * y / (a * y + (1.0 - a) * (1.0 - y));
@@ -284,17 +357,45 @@ impl SideCues {
             agrees * if_agree + (1.0 - agrees) * if_not
         } else {
             YAW_SIGN_HOLDS * agrees + (1.0 - YAW_SIGN_HOLDS) * (1.0 - agrees)
-        }
+        };
+        // The pendulum's evidence, as sure as the steps say and the pendulum holds.
+        let says = logistic(self.pendulum_z());
+        let pendulum = PENDULUM_HOLDS * says + (1.0 - PENDULUM_HOLDS) * (1.0 - says);
+        let odds = prior / (1.0 - prior) * pendulum / (1.0 - pendulum);
+        odds / (1.0 + odds)
+    }
+
+    /// The session's sign is against the yaw rule's (or the axes') right.
+    pub fn against_yaw_rule(&self) -> bool {
+        self.sign_right() < 0.5
     }
 
     /// A contact's confidence from its vote's share (`local`: the probability that it is the
-    /// foot the session's sign calls right) and the session's sign.
+    /// foot the session's sign calls right) and how sure the session's sign is.
     pub fn confidence(&self, local: f64) -> f64 {
-        let sign = self.sign_right();
+        let p = self.sign_right();
+        let sign = p.max(1.0 - p);
         local * sign + (1.0 - local) * (1.0 - sign)
     }
 }
 
+/// A logistic approximation of the standard normal's distribution function.
+fn logistic(z: f64) -> f64 {
+    1.0 / (1.0 + (-1.7 * z).exp())
+}
+
+fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
+}
+
 fn norm(v: [f64; 3]) -> f64 {
-    (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt()
+    dot(v, v).sqrt()
 }

@@ -77,24 +77,44 @@ fn sides_alternate_through_a_turn() {
 
 /// The initial contacts a chain of contacts 0.55 s apart gets, each given (t, sway evidence
 /// towards the right foot, yaw band): a detector in body axes, or one that learns the sway's
-/// direction from the yaw rate.
+/// direction from the yaw rate. No pendulum evidence.
 fn chain(body_axes: bool, p: DetectorParams, contacts: &[(f64, f64, f64)]) -> Vec<GaitEvent> {
+    chain_with_pendulum(body_axes, p, contacts, 0.0).0
+}
+
+/// [`chain`] with each step's pendulum product `backwards` (± 30 %, alternating) along −x, the
+/// body's backwards (up +z, right −y), and the detector's counters.
+fn chain_with_pendulum(
+    body_axes: bool,
+    p: DetectorParams,
+    contacts: &[(f64, f64, f64)],
+    backwards: f64,
+) -> (Vec<GaitEvent>, super::DetectorCounters) {
     let mut core = EventDetector::new(p);
     if body_axes {
         core.use_body_axes();
     }
     let mut out = Vec::new();
-    for &(t, sway, yaw) in contacts {
+    for (i, &(t, sway, yaw)) in contacts.iter().enumerate() {
         // Right is −y in body axes.
-        core.initial_contact(t, yaw, [0.0, -sway, 0.0], 0.55, 1.0, t, &mut out);
+        let size = if i % 2 == 0 { 1.3 } else { 0.7 };
+        let cues = super::sides::SideEvidence {
+            yaw_band: yaw,
+            sway: [0.0, -sway, 0.0],
+            pendulum: [-backwards * size, 0.0, 0.0],
+            up: [0.0, 0.0, 1.0],
+        };
+        core.initial_contact(t, cues, 0.55, 1.0, t, &mut out);
     }
     out.extend(core.finish());
-    out.iter()
+    let ics = out
+        .iter()
         .filter_map(|d| match d {
             Detection::Event(e) if e.kind == EventKind::InitialContact => Some(*e),
             _ => None,
         })
-        .collect()
+        .collect();
+    (ics, core.counters)
 }
 
 /// Alternating contacts (right first), every evidence ±1 but the third one's, whose sway is
@@ -169,9 +189,9 @@ fn side_confidence_is_the_share_of_the_vote_and_the_sureness_of_the_sign() {
 
 #[test]
 fn a_sign_only_the_yaw_rate_gives_is_never_surer_than_the_yaw_rule() {
-    // Without body axes the session's sign comes from the yaw rate: sides as before, but a
-    // person whose pelvis yaws the other way would be reversed, so no contact is surer than
-    // the share of people for whom the yaw rule holds.
+    // Without body axes and without the pendulum's evidence the session's sign comes from the
+    // yaw rate: a person whose pelvis yaws the other way would be reversed, so no contact is
+    // surer than the share of people for whom the yaw rule holds.
     let ics = chain(false, DetectorParams::default(), &disturbed_walk(20, 1.0));
     for (i, e) in ics.iter().enumerate() {
         let expected = if i % 2 == 0 { Side::Right } else { Side::Left };
@@ -182,6 +202,37 @@ fn a_sign_only_the_yaw_rate_gives_is_never_surer_than_the_yaw_rule() {
         );
     }
     assert!(ics[19].side_confidence > 0.8, "{:?}", ics[19]);
+}
+
+#[test]
+fn the_pendulum_turns_over_a_sign_the_yaw_rule_gets_wrong() {
+    // No axes; this person's pelvis yaws against McCamley's rule at every contact, so the sway's
+    // direction is learned reversed, but each step's pendulum product points backwards of the
+    // forward that the reversed right implies: the sides are the feet's, none of them sure (the
+    // two cues disagree), every one counted as against the yaw rule.
+    let (ics, counters) = chain_with_pendulum(
+        false,
+        DetectorParams::default(),
+        &disturbed_walk(20, -1.0),
+        1.0,
+    );
+    assert_eq!(ics.len(), 20);
+    for (i, e) in ics.iter().enumerate().skip(1) {
+        let expected = if i % 2 == 0 { Side::Right } else { Side::Left };
+        assert_eq!(e.side, expected, "{i}");
+        assert!(e.side_confidence < 0.8, "{i}: {e:?}");
+    }
+    assert!(counters.sides_against_yaw_rule >= 19, "{counters:?}");
+    // The same walk with the yaw rule holding: both cues agree, and the sides become surer
+    // than the yaw rule alone can make them.
+    let (ics, counters) = chain_with_pendulum(
+        false,
+        DetectorParams::default(),
+        &disturbed_walk(20, 1.0),
+        1.0,
+    );
+    assert_eq!(counters.sides_against_yaw_rule, 0);
+    assert!(ics[19].side_confidence > 0.95, "{:?}", ics[19]);
 }
 
 #[test]
@@ -212,6 +263,7 @@ fn walk_from_standing(p: DetectorParams) -> (Vec<f64>, DetectorCounters) {
                 vertical_acc_mps2: 0.3 * bump,
                 yaw_rate_radps: 0.0,
                 horizontal_acc_mps2: [0.0, 0.1 * bump, 0.0],
+                up_in_sensor: [0.0, 0.0, 1.0],
             }
         } else {
             walking_sample(t - walk_s, 0.55)
