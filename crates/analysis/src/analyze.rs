@@ -377,6 +377,13 @@ pub fn analysis_file(a: &Analysis, input: &Path, config: &AnalysisConfig) -> Ana
             n_turns: a.turns.len(),
             side_confidence_high_percent: finite(sure),
             side_confidence_low_percent: finite(unsure),
+            side_pendulum_z: finite(a.side_sign.pendulum_z),
+            side_sign_certainty: finite(a.side_sign.right_certainty),
+            side_yaw_rule_agreement_percent: a
+                .side_sign
+                .yaw_rule_agreement
+                .and_then(|v| finite(100.0 * v)),
+            sides_against_yaw_rule: a.side_sign.against_yaw_rule,
             stance_percent: finite(s.stance_percent),
             step_length_m: finite(s.step_length),
             step_time_cv_percent: finite(s.step_time_cv),
@@ -549,6 +556,19 @@ pub fn run(args: &AnalyzeArgs) -> anyhow::Result<String> {
         if !analysis.body_axes {
             out.push_str(SIDES_WITHOUT_AXES);
             out.push('\n');
+        }
+        let sign = analysis.side_sign;
+        if sign.against_yaw_rule {
+            let against = if analysis.body_axes {
+                "the axes given put"
+            } else {
+                "the pelvis's yaw rate (McCamley's rule, which not every pelvis follows) puts"
+            };
+            out.push_str(&format!(
+                "sides: the walk's forward (the inverted pendulum's, {:.1} standard errors) puts the right where {against} the left: the sides follow the walk, {:.0} % sure\n",
+                -sign.pendulum_z,
+                100.0 * sign.right_certainty
+            ));
         }
     }
     // The pelvis angles are body angles only when the axes are known.

@@ -205,6 +205,8 @@ fn write_sessions(path: &Path, rows: &[Row]) -> anyhow::Result<()> {
         "n_turns",
         "side_confidence_high_percent",
         "side_confidence_low_percent",
+        "side_pendulum_z",
+        "sides_against_yaw_rule",
     ])?;
     let f = |v: Maybe| v.map_or(String::new(), |x| format!("{x:.4}"));
     for r in rows {
@@ -212,7 +214,7 @@ fn write_sessions(path: &Path, rows: &[Row]) -> anyhow::Result<()> {
         match &r.result {
             Err(e) => {
                 record.extend(["error".to_owned(), e.clone()]);
-                record.extend(std::iter::repeat_n(String::new(), 16));
+                record.extend(std::iter::repeat_n(String::new(), 18));
             }
             Ok((duration, s)) => {
                 record.extend([
@@ -234,6 +236,8 @@ fn write_sessions(path: &Path, rows: &[Row]) -> anyhow::Result<()> {
                     s.n_turns.to_string(),
                     f(s.side_confidence_high_percent),
                     f(s.side_confidence_low_percent),
+                    f(s.side_pendulum_z),
+                    s.sides_against_yaw_rule.to_string(),
                 ]);
             }
         }

@@ -1,7 +1,8 @@
 //! The whole chain in process: orientation → events → parameters, sample by sample through the
 //! same operators the nodes run (so a live session and `gait analyze` of its recording agree).
 use gait_events::{
-    Detection, DetectorCounters, DetectorParams, EventDetector, GaitEvent, MotionSample, Turn,
+    Detection, DetectorCounters, DetectorParams, EventDetector, GaitEvent, MotionSample, SideSign,
+    Turn,
 };
 use gait_model::Operator;
 use gait_orientation::estimator::{Estimate, EstimatorConfig, ImuSample, OrientationEstimator};
@@ -34,6 +35,8 @@ pub struct Analysis {
     pub trace: Vec<[f64; 2]>,
     /// What the event detector skipped, filled in and cut (gaps in the input's time stamps).
     pub detector: DetectorCounters,
+    /// How the session's sign of the sides was decided.
+    pub side_sign: SideSign,
     /// Bouts of contacts the parameter estimator left out, by reason.
     pub estimator: EstimatorCounters,
     /// Samples the input held that its reader left out (non-finite, beyond any sensor's range,
@@ -255,6 +258,7 @@ impl Pipeline {
         Operator::finish(&mut self.estimator, &mut outputs);
         self.collect(&mut outputs);
         self.analysis.detector = self.detector.counters;
+        self.analysis.side_sign = self.detector.side_sign();
         self.analysis.estimator = self.estimator.counters;
         self.analysis
     }
@@ -295,7 +299,7 @@ mod tests {
     /// The initial contacts (time, side, confidence) of the detector on `estimates`, the yaw
     /// rate's sign turned over when `yaw_sign` is −1, and how many sides went against the
     /// yaw rule.
-    fn contacts(estimates: &[Estimate], yaw_sign: f64) -> (Vec<(f64, Side, f64)>, u64) {
+    fn contacts(estimates: &[Estimate], yaw_sign: f64) -> (Vec<(f64, Side, f64)>, u64, SideSign) {
         let mut detector = EventDetector::new(DetectorParams::default());
         let mut out = Vec::new();
         for e in estimates {
@@ -313,7 +317,11 @@ mod tests {
                 _ => None,
             })
             .collect();
-        (ics, detector.counters.sides_against_yaw_rule)
+        (
+            ics,
+            detector.counters.sides_against_yaw_rule,
+            detector.side_sign(),
+        )
     }
 
     /// Three of the 19 adults of issue 22's check yaw their pelvis against McCamley's rule, and
@@ -341,8 +349,18 @@ mod tests {
             let options = <Command as clap::Parser>::parse_from(["gait-analyze"]).options;
             let config = crate::analyze::config(&options).unwrap();
             let estimates = crate::orientation::estimate(&config.orientation, &samples);
-            let (recorded, against_recorded) = contacts(&estimates, 1.0);
-            let (reversed, against_reversed) = contacts(&estimates, -1.0);
+            let (recorded, against_recorded, sign_recorded) = contacts(&estimates, 1.0);
+            let (reversed, against_reversed, sign_reversed) = contacts(&estimates, -1.0);
+            // The session's sign: the pendulum agrees with the yaw rule as recorded, and says
+            // the reversed rule's right is left.
+            assert!(
+                sign_recorded.pendulum_z > 2.0 && !sign_recorded.against_yaw_rule,
+                "{trial}: {sign_recorded:?}"
+            );
+            assert!(
+                sign_reversed.pendulum_z < -2.0 && sign_reversed.against_yaw_rule,
+                "{trial}: {sign_reversed:?}"
+            );
             assert_eq!(
                 recorded.len(),
                 reversed.len(),

@@ -1522,6 +1522,66 @@ fn a_known_distance_fits_the_persons_step_length() {
 /// trial scored against `FootIMU` with its walk's length beside ours. Figures when this was
 /// written (IC F1 / L/R / 20 m): clubfoot 0.97 / 1.00 / 23.4 m, MS EDSS 6 0.82 / 1.00 / 19.0 m,
 /// EDSS 7 0.61 / 0.76 / 15.5 m; the guards below sit under them.
+/// Axes given wrong (mobgap-lab's on an ipol patient, whose sensor's y points the other way):
+/// the walk's forward (the inverted pendulum's) and the yaw rate both say the right is the
+/// axes' left, so the sides follow the walk — scored right against the foot sensors — and the
+/// table and the JSON say that they went against the axes.
+#[test]
+fn sides_follow_the_walk_against_axes_given_wrong() {
+    let Some(data) = shared_data("ipol-patients") else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let json = dir.path().join("a.json");
+    let csv = data.join("MS-EDSS6.imu.csv");
+    let analyse = |axes: &[&str]| {
+        let mut args = vec![
+            "analyze",
+            csv.to_str().unwrap(),
+            "--leg-length",
+            "0.95",
+            "--json",
+            json.to_str().unwrap(),
+        ];
+        args.extend(axes);
+        let out = gait(&args);
+        assert!(out.status.success(), "{}", text(&out));
+        let a: serde_json::Value = serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
+        (String::from_utf8_lossy(&out.stdout).into_owned(), a)
+    };
+    let (printed, wrong) = analyse(&["--axes", AXES]);
+    assert!(printed.contains("the sides follow the walk"), "{printed}");
+    assert_eq!(wrong["summary"]["sides_against_yaw_rule"], true);
+    assert!(wrong["summary"]["side_pendulum_z"].as_f64().unwrap() < -2.0);
+    // Without axes: the yaw rule and the pendulum agree, and the sides are the same.
+    let (printed, inferred) = analyse(&[]);
+    assert!(!printed.contains("the sides follow the walk"), "{printed}");
+    assert_eq!(inferred["summary"]["sides_against_yaw_rule"], false);
+    assert!(inferred["summary"]["side_pendulum_z"].as_f64().unwrap() > 2.0);
+    let sides = |a: &serde_json::Value| -> Vec<(f64, String)> {
+        a["events"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .filter(|e| e["type"] == "initial_contact")
+            .map(|e| {
+                (
+                    e["t_s"].as_f64().unwrap(),
+                    e["side"].as_str().unwrap().to_owned(),
+                )
+            })
+            .collect()
+    };
+    let (w, i) = (sides(&wrong), sides(&inferred));
+    assert_eq!(w.len(), i.len());
+    let same = w.iter().zip(&i).filter(|(a, b)| a == b).count();
+    assert!(
+        same * 10 >= w.len() * 9,
+        "{same} of {} sides the same",
+        w.len()
+    );
+}
+
 #[test]
 fn ipol_patients_evaluation() {
     let Some(data) = shared_data("ipol-patients") else {

@@ -20,6 +20,7 @@ mod turns;
 use std::collections::VecDeque;
 
 use gait_model::{GaitEvent, Side, Turn};
+pub use sides::SideSign;
 use sides::{SideCues, SideEvidence};
 
 use crate::signal::{self, Kernels};
@@ -355,6 +356,11 @@ impl EventDetector {
 
     pub fn params(&self) -> &DetectorParams {
         &self.p
+    }
+
+    /// How the session's sign of the sides (which way is right) stands so far.
+    pub fn side_sign(&self) -> SideSign {
+        self.sides.sign()
     }
 
     pub fn push(&mut self, s: MotionSample) -> Vec<Detection> {

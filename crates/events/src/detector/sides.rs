@@ -221,6 +221,18 @@ const AXES_RIGHT: f64 = 0.95;
 /// them); a prior, not fitted.
 const PENDULUM_HOLDS: f64 = 0.95;
 
+/// How the session's one sign of the sides (which way is right) stands: the share of contacts
+/// whose yaw band agrees with the sway's side as the yaw rule (or the axes) reads it, the
+/// pendulum's z for that reading (> 0 agrees), how sure the sign taken is, and whether it is
+/// against the yaw rule's (or the axes') reading.
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
+pub struct SideSign {
+    pub yaw_rule_agreement: Option<f64>,
+    pub pendulum_z: f64,
+    pub right_certainty: f64,
+    pub against_yaw_rule: bool,
+}
+
 /// What a contact says about its side: McCamley's yaw band, the trunk's sway velocity and,
 /// over the step before it, the pendulum's product of horizontal acceleration and vertical
 /// velocity (all in the sensor's axes), with the vertical there.
@@ -363,6 +375,17 @@ impl SideCues {
         let pendulum = PENDULUM_HOLDS * says + (1.0 - PENDULUM_HOLDS) * (1.0 - says);
         let odds = prior / (1.0 - prior) * pendulum / (1.0 - pendulum);
         odds / (1.0 + odds)
+    }
+
+    /// How the session's sign stands.
+    pub fn sign(&self) -> SideSign {
+        let p = self.sign_right();
+        SideSign {
+            yaw_rule_agreement: (self.contacts > 0.0).then(|| self.yaw_agrees / self.contacts),
+            pendulum_z: self.pendulum_z(),
+            right_certainty: p.max(1.0 - p),
+            against_yaw_rule: p < 0.5,
+        }
     }
 
     /// The session's sign is against the yaw rule's (or the axes') right.

@@ -239,6 +239,20 @@ pub struct SummaryRecord {
     pub side_confidence_high_percent: Maybe,
     #[serde(deserialize_with = "required")]
     pub side_confidence_low_percent: Maybe,
+    /// How the session's one sign of the sides (which way is right) was decided: how many
+    /// standard errors the inverted pendulum's forward agrees with the yaw rule's reading of
+    /// the sway (with `--axes`: the axes'; < 0 says it is reversed); how sure the sign taken is;
+    /// the share of initial contacts whose yaw rate's side (McCamley) agrees with their sway's
+    /// as that reading has it; whether the sign taken is against that reading. Absent (null,
+    /// false) in files of other tools and of versions before 2026-12-24.
+    #[serde(default)]
+    pub side_pendulum_z: Maybe,
+    #[serde(default)]
+    pub side_sign_certainty: Maybe,
+    #[serde(default)]
+    pub side_yaw_rule_agreement_percent: Maybe,
+    #[serde(default)]
+    pub sides_against_yaw_rule: bool,
     #[serde(deserialize_with = "required")]
     pub stance_percent: Maybe,
     #[serde(deserialize_with = "required")]
@@ -281,7 +295,9 @@ mod tests {
             "software": {"name": "x", "version": "1"}, "steps": [], "strides": [],
             "summary": {"cadence_steps_per_min": null, "n_bouts": 0, "n_steady_steps": 0,
                 "n_steady_strides": 0, "n_steps": 0, "n_turns": 0, "side_confidence_high_percent": null,
-                "side_confidence_low_percent": null, "stance_percent": null, "step_length_m": null,
+                "side_confidence_low_percent": null, "side_pendulum_z": null,
+                "side_sign_certainty": null, "side_yaw_rule_agreement_percent": null,
+                "sides_against_yaw_rule": false, "stance_percent": null, "step_length_m": null,
                 "step_time_cv_percent": null, "step_time_s": null, "stride_length_m": null,
                 "stride_time_s": null, "swing_percent": null, "walking_speed_mps": null,
                 "walking_time_s": 0.0},
@@ -300,6 +316,25 @@ mod tests {
         assert_eq!(file.events[0].side_confidence, None);
         let again = serde_json::to_value(&file).unwrap();
         assert_eq!(again, minimal());
+    }
+
+    /// A file written before the side sign's fields (or by another tool) still reads: they are
+    /// null and false.
+    #[test]
+    fn a_file_without_the_side_sign_reads() {
+        let mut v = minimal();
+        let summary = v["summary"].as_object_mut().unwrap();
+        for k in [
+            "side_pendulum_z",
+            "side_sign_certainty",
+            "side_yaw_rule_agreement_percent",
+            "sides_against_yaw_rule",
+        ] {
+            summary.remove(k);
+        }
+        let file = read(&v).unwrap();
+        assert_eq!(file.summary.side_pendulum_z, None);
+        assert!(!file.summary.sides_against_yaw_rule);
     }
 
     #[test]
