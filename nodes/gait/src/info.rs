@@ -33,6 +33,8 @@ struct TopicInfo {
     gaps: u64,
     /// Times the numbering started again: the publisher restarted (or a replay looped).
     publisher_restarts: u64,
+    #[serde(skip)]
+    numbering: SequenceTracker,
 }
 
 pub fn run(args: &InfoArgs) -> anyhow::Result<()> {
@@ -45,16 +47,21 @@ pub fn run(args: &InfoArgs) -> anyhow::Result<()> {
         pools.insert(schema.name.clone(), pool);
     }
     let mut topics: BTreeMap<String, TopicInfo> = BTreeMap::new();
-    let mut sequences: BTreeMap<String, SequenceTracker> = BTreeMap::new();
     recording.visit(|m| {
-        let info = topics.entry(m.topic.to_owned()).or_default();
+        // The topic's name is allocated once, at its first message.
+        if !topics.contains_key(m.topic) {
+            topics.insert(m.topic.to_owned(), TopicInfo::default());
+        }
+        let Some(info) = topics.get_mut(m.topic) else {
+            anyhow::bail!("{}: topic {} vanished from the index", args.file.display(), m.topic);
+        };
         if info.messages == 0 {
             m.schema.clone_into(&mut info.schema);
             info.first_log_time_ns = m.log_time;
             info.first_sequence = m.sequence;
         }
         // Streams without numbers (Foxglove's schemas: always 0) show neither gaps nor restarts.
-        let tracker = sequences.entry(m.topic.to_owned()).or_default();
+        let tracker = &mut info.numbering;
         tracker.observe(m.topic, u64::from(m.sequence));
         (info.missing_messages, info.gaps, info.publisher_restarts) =
             (tracker.missing, tracker.gaps, tracker.resets);
