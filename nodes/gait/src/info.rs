@@ -53,7 +53,11 @@ pub fn run(args: &InfoArgs) -> anyhow::Result<()> {
             topics.insert(m.topic.to_owned(), TopicInfo::default());
         }
         let Some(info) = topics.get_mut(m.topic) else {
-            anyhow::bail!("{}: topic {} vanished from the index", args.file.display(), m.topic);
+            anyhow::bail!(
+                "{}: topic {} vanished from the index",
+                args.file.display(),
+                m.topic
+            );
         };
         if info.messages == 0 {
             m.schema.clone_into(&mut info.schema);
