@@ -528,6 +528,13 @@ pub fn render(
                             (crate::analyze::UNSURE_SIDE) "): check those before reading a left/right difference."
                         }
                     }
+                    @if s.sides_against_yaw_rule {
+                        p {
+                            "Sides follow the walk's forward (the inverted pendulum's"
+                            @if let Some(z) = s.side_pendulum_z { ", " (format!("{:.1}", -z)) " standard errors" }
+                            ") against the pelvis's yaw rate (McCamley's rule) or the axes given: which way is right is less sure in this session."
+                        }
+                    }
                     table {
                         thead { tr { th.l { "parameter" } th { "value" } th.l { "against the range" } th { "normative range" } th.l { "source of the range" } } }
                         tbody {

@@ -1553,6 +1553,19 @@ fn sides_follow_the_walk_against_axes_given_wrong() {
     assert!(printed.contains("the sides follow the walk"), "{printed}");
     assert_eq!(wrong["summary"]["sides_against_yaw_rule"], true);
     assert!(wrong["summary"]["side_pendulum_z"].as_f64().unwrap() < -2.0);
+    let html = dir.path().join("report.html");
+    let report = gait(&[
+        "report",
+        json.to_str().unwrap(),
+        "-o",
+        html.to_str().unwrap(),
+    ]);
+    assert!(report.status.success(), "{}", text(&report));
+    let page = std::fs::read_to_string(&html).unwrap();
+    assert!(
+        page.contains("Sides follow the walk"),
+        "the report does not say it"
+    );
     // Without axes: the yaw rule and the pendulum agree, and the sides are the same.
     let (printed, inferred) = analyse(&[]);
     assert!(!printed.contains("the sides follow the walk"), "{printed}");
