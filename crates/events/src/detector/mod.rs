@@ -7,9 +7,10 @@
 //! rise) of each acceleration peak smoothed at 10 % of the step period; a final contact = the
 //! steepest descent between two contacts; the side = where the trunk's sway velocity points at
 //! the contact (towards the foot that lands), against the same band a step before and after,
-//! its direction the body's right when the axes are known, else learned over the session from
-//! the band-passed yaw rate's sign (McCamley's rule); voted over the alternation of the feet
-//! ([`sides`]).
+//! its axis the body's when the axes are known, else learned over the session from the
+//! band-passed yaw rate's sign (McCamley's rule), and which way along it is right weighed from
+//! that rule (or the axes) and the inverted pendulum's forward; voted over the alternation of
+//! the feet ([`sides`]).
 //! Why each parameter is what it is, and the figures: `docs/gait-analysis.md`.
 mod buffer;
 mod gate;
@@ -216,8 +217,8 @@ pub struct DetectorCounters {
     pub turns: u64,
     /// Contacts whose side the neighbours' vote changed from their own yaw rate's.
     pub sides_outvoted: u64,
-    /// Contacts whose side was decided with the session's sign against the yaw rate's rule
-    /// (the pendulum's forward said otherwise; without axes, McCamley's sign reversed).
+    /// Contacts whose side was decided with the session's sign against the yaw rule's reading
+    /// of the sway (with axes: against the axes), the pendulum's forward having outweighed it.
     pub sides_against_yaw_rule: u64,
     /// A bout's first contacts dropped as the weight shift before the first step.
     pub initiation_dropped: u64,

@@ -175,7 +175,6 @@ impl EventDetector {
             if side != h.ic.side {
                 self.counters.sides_outvoted += 1;
             }
-
             if let Some(mut fc) = h.fc {
                 // After a contact of one foot, the other foot leaves the ground.
                 (fc.side, fc.side_confidence) = if h.fc_own_side {
