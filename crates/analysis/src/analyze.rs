@@ -104,7 +104,7 @@ pub const STEP_FACTORS: std::ops::RangeInclusive<f64> = 0.3..=4.0;
 /// How far the population factor is off on people it was not fitted to: a walk's distance by
 /// 12.5 % on average in 110 trials of 19 healthy adults (an independent check), by 5, 14 and 17 %
 /// in the three 20 m walks of ipol-patients (`gait analyze … --known-distance 20` prints them).
-const UNCERTAIN_LENGTHS: &str = "step lengths use the population factor: on people it was not fitted to, a walk's distance was off by 12.5 % on average (healthy adults) and by 5-17 % in patients' 20 m walks; fit this person's factor with --known-distance on a walk of known length";
+const UNCERTAIN_LENGTHS: &str = "step lengths use the population factor: on people it was not fitted to, a walk's distance was off by 12.5 % on average (healthy adults) and by 3-24 % in patients' 20 m walks; fit this person's factor with --known-distance on a walk of known length";
 
 /// Why no side is sure without the body axes (the confidence's bound: `docs/gait-analysis.md`).
 pub const SIDES_WITHOUT_AXES: &str = "without --axes which way is right is weighed from the pelvis's yaw rate (McCamley's rule, true of about 85 % of people) and the walk's forward (the inverted pendulum's): sides are sure where the two agree, about 0.77 where they do not; give --axes for surer sides";

@@ -300,7 +300,15 @@ mod tests {
     /// rate's sign turned over when `yaw_sign` is −1, and how many sides went against the
     /// yaw rule.
     fn contacts(estimates: &[Estimate], yaw_sign: f64) -> (Vec<(f64, Side, f64)>, u64, SideSign) {
-        let mut detector = EventDetector::new(DetectorParams::default());
+        contacts_with(DetectorParams::default(), estimates, yaw_sign)
+    }
+
+    fn contacts_with(
+        params: DetectorParams,
+        estimates: &[Estimate],
+        yaw_sign: f64,
+    ) -> (Vec<(f64, Side, f64)>, u64, SideSign) {
+        let mut detector = EventDetector::new(params);
         let mut out = Vec::new();
         for e in estimates {
             let (mut m, _) = motion(e);
@@ -322,6 +330,77 @@ mod tests {
             detector.counters.sides_against_yaw_rule,
             detector.side_sign(),
         )
+    }
+
+    /// A U-turn's steps are irregular and break the step periodicity that says walking: the
+    /// clubfoot patient's walk (ipol-patients) lost three of the seven contacts of its U-turn
+    /// to it. Walking through the turn finds every one of them against the foot sensors'
+    /// reference, and no contact the reference does not have.
+    #[test]
+    fn the_u_turns_steps_are_found() {
+        let trial = "ipol-patients/CLUBFOOT-POSTOP";
+        let Some(samples) = shared_trial(&format!("{trial}.imu.csv")) else {
+            return;
+        };
+        let reference: serde_json::Value = serde_json::from_slice(
+            &std::fs::read(
+                std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+                    .join("../../../shared/data")
+                    .join(format!("{trial}.reference.json")),
+            )
+            .unwrap(),
+        )
+        .unwrap();
+        let turn = &reference["trial"]["uturn_s"];
+        let (from, to) = (turn[0].as_f64().unwrap(), turn[1].as_f64().unwrap());
+        let truth: Vec<f64> =
+            reference["systems"]["FootIMU"]["walking_bouts"][0]["initial_contacts"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .filter_map(|c| c["t_s"].as_f64())
+                .collect();
+        let in_turn: Vec<f64> = truth
+            .iter()
+            .copied()
+            .filter(|t| (from..=to).contains(t))
+            .collect();
+        assert!(in_turn.len() >= 5, "{in_turn:?}");
+        // `gait analyze`'s defaults, no axes.
+        #[derive(clap::Parser)]
+        struct Command {
+            #[command(flatten)]
+            options: crate::analyze::AnalysisOptions,
+        }
+        let options = <Command as clap::Parser>::parse_from(["gait-analyze"]).options;
+        let config = crate::analyze::config(&options).unwrap();
+        let estimates = crate::orientation::estimate(&config.orientation, &samples);
+        let found = |params| {
+            let (contacts, ..) = contacts_with(params, &estimates, 1.0);
+            let found = in_turn
+                .iter()
+                .filter(|t| contacts.iter().any(|c| (c.0 - *t).abs() <= 0.1))
+                .count();
+            (found, contacts)
+        };
+        let (periodic_only, _) = found(DetectorParams {
+            turn_continuation_steps: 0.0,
+            ..DetectorParams::default()
+        });
+        let (through, contacts) = found(DetectorParams::default());
+        eprintln!(
+            "{trial}: the U-turn's {} contacts, {periodic_only} found by the periodicity alone, {through} walking through the turn",
+            in_turn.len()
+        );
+        assert!(periodic_only < in_turn.len());
+        assert_eq!(through, in_turn.len(), "{in_turn:?} {contacts:?}");
+        for c in &contacts {
+            assert!(
+                truth.iter().any(|t| (c.0 - t).abs() <= 0.25),
+                "an extra contact at {} s",
+                c.0
+            );
+        }
     }
 
     /// Three of the 19 adults of issue 22's check yaw their pelvis against McCamley's rule, and

@@ -240,6 +240,10 @@ impl NodeOperator for EventDetectorNode {
         status.set("sides_outvoted", c.sides_outvoted as f64);
         status.set("sides_against_yaw_rule", c.sides_against_yaw_rule as f64);
         status.set("initiation_dropped", c.initiation_dropped as f64);
+        status.set(
+            "walking_through_turn_hops",
+            c.walking_through_turn_hops as f64,
+        );
         status.set("unstamped_samples", self.unstamped as f64);
         let e = self.early.counters;
         status.set("early_contacts", e.published as f64);

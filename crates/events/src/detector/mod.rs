@@ -3,7 +3,8 @@
 //! parameters in seconds and scaled to the cadence as Caramia et al. 2019 propose). Sans-IO and
 //! streaming: each 0.5 s of the stream is decided once 2 s of samples after it exist; a contact
 //! is then held until the one after it has voted on its side. Walking = activity and step
-//! periodicity of the 0.5–3 Hz band over a 3-s frame ([`gate`]); a contact = the onset (steepest
+//! periodicity of the 0.5–3 Hz band over a 3-s frame ([`gate`]), carried through a turn whose
+//! irregular steps break the periodicity of a walk under way; a contact = the onset (steepest
 //! rise) of each acceleration peak smoothed at 10 % of the step period; a final contact = the
 //! steepest descent between two contacts; the side = where the trunk's sway velocity points at
 //! the contact (towards the foot that lands), against the same band a step before and after,
@@ -121,6 +122,18 @@ pub struct DetectorParams {
     pub turn_min_s: f64,
     pub turn_max_s: f64,
     pub turn_min_angle_deg: f64,
+    /// A turn's steps are irregular (a U-turn's most), so the frame's periodicity fails
+    /// while the person still walks. While the pelvis turns (an open turn past
+    /// `turn_min_peak_dps`), upright as at the last contact (within `turn_max_tilt_deg`: a
+    /// handled sensor tilts), and the last contact lies within this many step periods and
+    /// belongs to a bout of at least `turn_min_bout_contacts`, walking goes on at the last
+    /// contact's step period; a contact found so needs a peak at least `turn_impact_ratio`
+    /// as prominent as the contact before it (a smaller one is the trunk's sway). 0: the
+    /// periodicity alone decides.
+    pub turn_continuation_steps: f64,
+    pub turn_min_bout_contacts: usize,
+    pub turn_max_tilt_deg: f64,
+    pub turn_impact_ratio: f64,
 }
 
 impl Default for DetectorParams {
@@ -155,6 +168,10 @@ impl Default for DetectorParams {
             turn_min_s: 0.5,
             turn_max_s: 10.0,
             turn_min_angle_deg: 45.0,
+            turn_continuation_steps: 1.5,
+            turn_min_bout_contacts: 4,
+            turn_max_tilt_deg: 30.0,
+            turn_impact_ratio: 0.5,
         }
     }
 }
@@ -178,6 +195,11 @@ struct FoundContact {
 struct LastContact {
     t_s: f64,
     step_period_s: f64,
+    prominence: f64,
+    /// Contacts of its bout up to and with it.
+    bout_contacts: usize,
+    /// The vertical in the sensor's axes when it was found.
+    up: [f64; 3],
 }
 
 /// A contact waiting for the contacts after it to vote on its side (with the final contact
@@ -222,6 +244,9 @@ pub struct DetectorCounters {
     pub sides_against_yaw_rule: u64,
     /// A bout's first contacts dropped as the weight shift before the first step.
     pub initiation_dropped: u64,
+    /// Hops taken as walking through a turn whose steps broke the periodicity
+    /// (`turn_continuation_steps`).
+    pub walking_through_turn_hops: u64,
 }
 
 pub struct EventDetector {
@@ -506,6 +531,23 @@ impl EventDetector {
         self.scratch = scratch;
     }
 
+    /// The step period walking goes on at through a turn whose irregular steps break the
+    /// frame's periodicity (a U-turn's), for the interval from `a` with the sensor's vertical
+    /// now `up`: the last contact's, if the pelvis is turning, upright as then, and the last
+    /// contact lies within `turn_continuation_steps` of its step periods before `a` in a
+    /// walking bout.
+    fn walking_through_turn(&self, a: f64, up: [f64; 3]) -> Option<f64> {
+        let p = &self.p;
+        let last = self.last_ic?;
+        let turning = self.turn.is_some_and(|o| o.peak_dps >= p.turn_min_peak_dps);
+        let cos_tilt: f64 = (0..3).map(|k| up[k] * last.up[k]).sum();
+        (turning
+            && cos_tilt >= p.turn_max_tilt_deg.to_radians().cos()
+            && last.bout_contacts >= p.turn_min_bout_contacts
+            && a - last.t_s <= p.turn_continuation_steps * last.step_period_s)
+            .then_some(last.step_period_s)
+    }
+
     /// One sample into the window and the gate (which starts once the rate is known).
     fn add(&mut self, t: f64, av: f64, yaw: f64, horizontal: [f64; 3], up: [f64; 3]) {
         self.window
@@ -572,11 +614,18 @@ impl EventDetector {
             return;
         }
         let period = gate::step_period(band, gate_rate, p.min_step_s, p.max_step_s);
-        if !period.is_some_and(|(_, r)| r >= p.min_periodicity) {
-            return;
-        }
+        let periodic = period.filter(|&(_, r)| r >= p.min_periodicity);
+        let step_period_s = match periodic {
+            Some((s, _)) => s,
+            None => {
+                let Some(s) = self.walking_through_turn(a, window.last_up()) else {
+                    return;
+                };
+                self.counters.walking_through_turn_hops += 1;
+                s
+            }
+        };
         self.counters.walking_hops += 1;
-        let step_period_s = period.map_or(0.55, |(s, _)| s);
         // σ from the step period in whole samples, so that steady walking keeps one σ (and
         // its cached smoothing) from interval to interval.
         let sigma = ((p.smoothing_fraction * step_period_s)
@@ -663,6 +712,14 @@ impl EventDetector {
                 .is_some_and(|last| t[j] <= last.t_s + p.min_step_s)
             {
                 self.counters.too_close_contacts += 1;
+                continue;
+            }
+            // Through a turn a smaller peak is the trunk's sway, not a step.
+            if periodic.is_none()
+                && self
+                    .last_ic
+                    .is_some_and(|last| height < p.turn_impact_ratio * last.prominence)
+            {
                 continue;
             }
             // The pelvis's yaw oscillation reverses each step: against the same band one step

@@ -34,7 +34,17 @@ impl EventDetector {
             None => (true, None),
         };
         self.fc_candidates.retain(|(t, _)| *t > t_s);
-        self.last_ic = Some(LastContact { t_s, step_period_s });
+        let bout_contacts = match self.last_ic {
+            Some(last) if !starts_bout => last.bout_contacts + 1,
+            _ => 1,
+        };
+        self.last_ic = Some(LastContact {
+            t_s,
+            step_period_s,
+            prominence,
+            bout_contacts,
+            up: cues.up,
+        });
         let found = FoundContact {
             t_s,
             cues,
