@@ -280,18 +280,7 @@ mod tests {
     /// A trial of the shared data (`None`, with a SKIPPED line, when they are not beside the
     /// repository; in CI, where they must be, a failure).
     fn shared_trial(name: &str) -> Option<Vec<ImuSample>> {
-        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-            .join("../../../shared/data")
-            .join(name);
-        if !path.exists() {
-            assert!(
-                std::env::var_os("GAIT_REQUIRE_ALL").is_none(),
-                "GAIT_REQUIRE_ALL is set but {} is missing",
-                path.display()
-            );
-            eprintln!("SKIPPED: {} not found", path.display());
-            return None;
-        }
+        let path = gait_testdata::shared_data(name)?;
         let input = gait_io::read_input(&path, &gait_io::ReadOptions::default()).unwrap();
         Some(input.samples)
     }
@@ -342,15 +331,9 @@ mod tests {
         let Some(samples) = shared_trial(&format!("{trial}.imu.csv")) else {
             return;
         };
-        let reference: serde_json::Value = serde_json::from_slice(
-            &std::fs::read(
-                std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-                    .join("../../../shared/data")
-                    .join(format!("{trial}.reference.json")),
-            )
-            .unwrap(),
-        )
-        .unwrap();
+        let reference = gait_testdata::shared_data(&format!("{trial}.reference.json")).unwrap();
+        let reference: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(reference).unwrap()).unwrap();
         let turn = &reference["trial"]["uturn_s"];
         let (from, to) = (turn[0].as_f64().unwrap(), turn[1].as_f64().unwrap());
         let truth: Vec<f64> =

@@ -11,20 +11,8 @@ pub struct ImucalSession {
 /// `None` (with a SKIPPED line) when the shared data are not there; a failure in CI
 /// (`GAIT_REQUIRE_ALL`), where they must be.
 pub fn imucal_session() -> Option<ImucalSession> {
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../../shared/data/imucal-example/annotated_session.csv");
-    let Ok(text) = std::fs::read_to_string(&path) else {
-        assert!(
-            std::env::var_os("GAIT_REQUIRE_ALL").is_none(),
-            "GAIT_REQUIRE_ALL is set but {} is missing",
-            path.display()
-        );
-        eprintln!(
-            "SKIPPED: {} not found (shared/data is beside the repository in CI)",
-            path.display()
-        );
-        return None;
-    };
+    let path = gait_testdata::shared_data("imucal-example/annotated_session.csv")?;
+    let text = std::fs::read_to_string(&path).expect("the imucal session reads");
     let mut s = ImucalSession {
         acc: vec![],
         gyr: vec![],

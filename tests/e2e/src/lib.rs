@@ -253,30 +253,9 @@ pub fn stop_launch(launcher: std::process::Child) -> Output {
     out
 }
 
-/// A file or folder of the project's reference data (`../shared/data/…`); `None` (and a SKIPPED
-/// line) when it is absent, as on a user's fresh clone.
-pub fn shared_data(path: &str) -> Option<PathBuf> {
-    let full = repo().join("../shared/data").join(path);
-    if !full.exists() {
-        skipped(&format!(
-            "{} is absent (reference data of the project)",
-            full.display()
-        ));
-        return None;
-    }
-    Some(full)
-}
-
-/// A test part that cannot run here (its data, Python or tools are missing): on a user's machine
-/// it says SKIPPED; in CI (`GAIT_REQUIRE_ALL` set, as `.ci/run` does) it fails, so a missing
-/// install cannot pass for a green run.
-pub fn skipped(what: &str) {
-    assert!(
-        std::env::var_os("GAIT_REQUIRE_ALL").is_none(),
-        "GAIT_REQUIRE_ALL is set but this test cannot run: {what}"
-    );
-    eprintln!("SKIPPED {what}");
-}
+/// A file or folder of the project's reference data, or SKIPPED; `skipped` for any other
+/// part that cannot run here (both fail in CI): [`gait_testdata`].
+pub use gait_testdata::{shared_data, skipped};
 
 /// Runs an evaluation command (`gait analyze-eval`, `gait orientation-eval`) over a folder of the
 /// project's reference data and returns its JSON; `None` (and a SKIPPED line) when the folder is
