@@ -32,4 +32,3 @@ pub fn skipped(what: &str) {
     );
     eprintln!("SKIPPED {what}");
 }
-

@@ -124,15 +124,17 @@ pub struct DetectorParams {
     pub turn_min_angle_deg: f64,
     /// A turn's steps are irregular (a U-turn's most), so the frame's periodicity fails
     /// while the person still walks. While the pelvis turns (an open turn past
-    /// `turn_min_peak_dps`), upright as at the last contact (within `turn_max_tilt_deg`: a
-    /// handled sensor tilts), and the last contact lies within this many step periods and
-    /// belongs to a bout of at least `turn_min_bout_contacts`, walking goes on at the last
-    /// contact's step period; a contact found so needs a peak at least `turn_impact_ratio`
-    /// as prominent as the contact before it (a smaller one is the trunk's sway). 0: the
+    /// `turn_min_peak_dps`) and the last contact lies within this many step periods, walking
+    /// goes on at the last contact's step period (with the three bounds below). 0: the
     /// periodicity alone decides.
     pub turn_continuation_steps: f64,
+    /// …if that contact's bout has at least this many contacts (walking established)…
     pub turn_min_bout_contacts: usize,
+    /// …and the sensor is as upright as then, within this angle (a handled sensor tilts, a
+    /// worn one stays upright through a turn).
     pub turn_max_tilt_deg: f64,
+    /// A contact found so needs a peak at least this fraction as prominent as the contact
+    /// before it: a smaller one is the trunk's sway, not a step.
     pub turn_impact_ratio: f64,
 }
 
