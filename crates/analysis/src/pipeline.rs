@@ -285,6 +285,18 @@ mod tests {
         Some(input.samples)
     }
 
+    /// The orientation estimates of `samples` with `gait analyze`'s defaults, no axes.
+    fn default_estimates(samples: &[ImuSample]) -> Vec<Estimate> {
+        #[derive(clap::Parser)]
+        struct Command {
+            #[command(flatten)]
+            options: crate::analyze::AnalysisOptions,
+        }
+        let options = <Command as clap::Parser>::parse_from(["gait-analyze"]).options;
+        let config = crate::analyze::config(&options).unwrap();
+        crate::orientation::estimate(&config.orientation, samples)
+    }
+
     /// The initial contacts (time, side, confidence) of the detector on `estimates`, the yaw
     /// rate's sign turned over when `yaw_sign` is −1, and how many sides went against the
     /// yaw rule.
@@ -349,15 +361,7 @@ mod tests {
             .filter(|t| (from..=to).contains(t))
             .collect();
         assert!(in_turn.len() >= 5, "{in_turn:?}");
-        // `gait analyze`'s defaults, no axes.
-        #[derive(clap::Parser)]
-        struct Command {
-            #[command(flatten)]
-            options: crate::analyze::AnalysisOptions,
-        }
-        let options = <Command as clap::Parser>::parse_from(["gait-analyze"]).options;
-        let config = crate::analyze::config(&options).unwrap();
-        let estimates = crate::orientation::estimate(&config.orientation, &samples);
+        let estimates = default_estimates(&samples);
         let found = |params| {
             let (contacts, ..) = contacts_with(params, &estimates, 1.0);
             let found = in_turn
@@ -402,15 +406,7 @@ mod tests {
             let Some(samples) = shared_trial(trial) else {
                 return;
             };
-            // `gait analyze`'s defaults, no axes.
-            #[derive(clap::Parser)]
-            struct Command {
-                #[command(flatten)]
-                options: crate::analyze::AnalysisOptions,
-            }
-            let options = <Command as clap::Parser>::parse_from(["gait-analyze"]).options;
-            let config = crate::analyze::config(&options).unwrap();
-            let estimates = crate::orientation::estimate(&config.orientation, &samples);
+            let estimates = default_estimates(&samples);
             let (recorded, against_recorded, sign_recorded) = contacts(&estimates, 1.0);
             let (reversed, against_reversed, sign_reversed) = contacts(&estimates, -1.0);
             // The session's sign: the pendulum agrees with the yaw rule as recorded, and says
