@@ -233,6 +233,7 @@ mod tests {
         let mut early = EarlyContacts::new(&DetectorParams::default());
         let contact = |t_s: f64, index: u64| GaitEvent {
             t_s,
+            boundary_s: t_s,
             kind: EventKind::InitialContact,
             side: Side::Left,
             bout: 0,

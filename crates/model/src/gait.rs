@@ -41,6 +41,10 @@ pub struct GaitEvent {
     /// Share of the side vote's weight that went to `side` (0.5–1; 0 while undecided): a
     /// contact outvoted by its neighbours, or whose neighbours disagree, comes out near 0.5.
     pub side_confidence: f64,
+    /// Where the parameter estimator divides the steps (the pendulum's excursion is integrated
+    /// between two of these): the contact's smoothed onset, at the same phase of every step.
+    /// `t_s` itself is the impact's sharper onset where that was found, else the same time.
+    pub boundary_s: f64,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]

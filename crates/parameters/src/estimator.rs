@@ -248,7 +248,14 @@ impl ParameterEstimator {
         if duration > p.max_step_s {
             return out;
         }
-        let excursion = excursion(&self.samples, a.t_s, b.t_s, p.max_sample_gap_s);
+        // Between the same phase of the two steps (the smoothed onsets), where the pelvis's
+        // vertical velocity repeats: the impacts' own onsets lie 0–60 ms either way of it.
+        let excursion = excursion(
+            &self.samples,
+            a.boundary_s,
+            b.boundary_s,
+            p.max_sample_gap_s,
+        );
         let heading = heading_change(&self.samples, a.t_s, b.t_s);
         // The pendulum gives the distance travelled along the path; a turning step ends nearer
         // its start: the chord of an arc turning by the heading change.

@@ -75,8 +75,13 @@ pub fn event_message(
     header: Option<Header>,
     early: bool,
     revises: u64,
+    t0_ns: u64,
 ) -> GaitEventMessage {
     GaitEventMessage {
+        // Only where it differs from the stamp: a final contact's, or an unrefined contact's,
+        // is the stamp itself.
+        step_boundary: (e.boundary_s != e.t_s)
+            .then(|| timestamp_from_ns(ns_at(t0_ns, e.boundary_s))),
         header,
         r#type: match e.kind {
             EventKind::InitialContact => GaitEventType::InitialContact,
@@ -107,13 +112,13 @@ impl EventDetectorNode {
         };
         // The early contacts first: they are the newest news of this sample.
         for e in self.early_contacts.drain(..) {
-            out.send(EARLY_EVENTS, event_message(&e, header(e.t_s), true, 0))?;
+            out.send(EARLY_EVENTS, event_message(&e, header(e.t_s), true, 0, t0))?;
         }
         for d in self.detections.drain(..) {
             match d {
                 Detection::Event(e) => {
                     let revises = self.early.revise(&e).confirms.unwrap_or(0);
-                    out.send(EVENTS, event_message(&e, header(e.t_s), false, revises))?;
+                    out.send(EVENTS, event_message(&e, header(e.t_s), false, revises, t0))?;
                     self.events_sent += 1;
                 }
                 Detection::Turn(t) => out.send(

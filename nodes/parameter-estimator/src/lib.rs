@@ -103,8 +103,17 @@ impl ParameterEstimatorNode {
             Ok(SideMessage::Right) => Side::Right,
             _ => Side::Unknown,
         };
+        let t_s = ns.saturating_sub(t0) as f64 * 1e-9;
+        // On the same clock as the samples; a boundary before them is the stamp's.
+        let boundary_s = m
+            .step_boundary
+            .as_ref()
+            .and_then(gait_schemas::time::ns_from_timestamp)
+            .filter(|&b| b >= t0)
+            .map_or(t_s, |b| (b - t0) as f64 * 1e-9);
         Some(GaitEvent {
-            t_s: ns.saturating_sub(t0) as f64 * 1e-9,
+            t_s,
+            boundary_s,
             kind,
             side,
             bout: m.bout_index,
@@ -387,5 +396,42 @@ impl NodeOperator for ParameterEstimatorNode {
         status.set("detector_restarts", c.detector_restarts as f64);
         status.set("held_samples", self.merge.held() as f64);
         status.set("released_unmerged", self.merge.released_unmerged as f64);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A contact's step boundary goes over the bus as a time of its own and comes back on the
+    /// samples' clock; a contact without one (a final contact, an older recording) is divided
+    /// at its stamp.
+    #[test]
+    fn a_contacts_step_boundary_crosses_the_bus() {
+        let t0 = 1_700_000_000_000_000_000;
+        let contact = GaitEvent {
+            t_s: 12.34,
+            boundary_s: 12.31,
+            kind: EventKind::InitialContact,
+            side: Side::Left,
+            bout: 1,
+            index: 7,
+            step_period_s: 0.55,
+            decided_at_s: 14.0,
+            side_confidence: 0.9,
+        };
+        let message = gait_event_detector::event_message(&contact, None, false, 0, t0);
+        let ns = ns_at(t0, contact.t_s);
+        let got = ParameterEstimatorNode::event(&message, ns, t0).unwrap();
+        assert!((got.t_s - 12.34).abs() < 1e-9, "{got:?}");
+        assert!((got.boundary_s - 12.31).abs() < 1e-9, "{got:?}");
+        let unrefined = GaitEvent {
+            boundary_s: contact.t_s,
+            ..contact
+        };
+        let message = gait_event_detector::event_message(&unrefined, None, false, 0, t0);
+        assert!(message.step_boundary.is_none());
+        let got = ParameterEstimatorNode::event(&message, ns, t0).unwrap();
+        assert_eq!(got.boundary_s, got.t_s);
     }
 }

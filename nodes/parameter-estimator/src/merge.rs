@@ -171,6 +171,7 @@ mod tests {
     fn event(t_s: f64) -> GaitEvent {
         GaitEvent {
             t_s,
+            boundary_s: t_s,
             kind: EventKind::InitialContact,
             side: Side::Left,
             bout: 0,

@@ -21,6 +21,7 @@ pub fn analysis_from_file(file: &AnalysisFile) -> Analysis {
         .iter()
         .map(|e| GaitEvent {
             t_s: e.t_s,
+            boundary_s: e.t_s,
             kind: match e.kind {
                 EventType::InitialContact => EventKind::InitialContact,
                 EventType::FinalContact => EventKind::FinalContact,

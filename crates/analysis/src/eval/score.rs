@@ -546,6 +546,7 @@ mod tests {
     fn contacts_before_the_walk_are_counted_apart() {
         let contact = |t_s: f64| gait_model::GaitEvent {
             t_s,
+            boundary_s: t_s,
             kind: EventKind::InitialContact,
             side: Side::Unknown,
             bout: 0,

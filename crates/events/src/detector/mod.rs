@@ -89,6 +89,16 @@ pub struct DetectorParams {
     pub onset_window_s: f64,
     /// A contact's prominence, as a fraction of the smoothed signal's standard deviation.
     pub prominence_fraction: f64,
+    /// The contact reported is the impact's own onset: the steepest rise of the vertical
+    /// acceleration smoothed over this σ (fixed: an impact is as sharp at any cadence), from
+    /// `impact_before_s` before the smoothed onset to `impact_after_s` after it, where the walk
+    /// is regular (the frame's periodicity at least `impact_min_periodicity`); elsewhere the
+    /// smoothed onset. The steps are still divided at the smoothed onsets (`boundary_s`: the
+    /// same phase of every step). 0: the smoothed onset everywhere.
+    pub impact_smoothing_s: f64,
+    pub impact_before_s: f64,
+    pub impact_after_s: f64,
+    pub impact_min_periodicity: f64,
     /// A longer pause than this between contacts ends the walking bout.
     pub max_break_s: f64,
     /// Samples lost in a gap up to this long (a radio drop-out) are filled by linear
@@ -155,6 +165,10 @@ impl Default for DetectorParams {
             max_smoothing_s: 0.25,
             onset_window_s: 0.25,
             prominence_fraction: 0.25,
+            impact_smoothing_s: 0.035,
+            impact_before_s: 0.05,
+            impact_after_s: 0.06,
+            impact_min_periodicity: 0.6,
             max_break_s: 3.0,
             max_gap_s: 1.0,
             side_smoothing_s: 0.1,
@@ -182,6 +196,8 @@ impl Default for DetectorParams {
 #[derive(Debug, Clone, Copy)]
 struct FoundContact {
     t_s: f64,
+    /// The contact as reported: the impact's sharper onset near `t_s` (or `t_s`).
+    impact_s: f64,
     cues: SideEvidence,
     step_period_s: f64,
     /// The acceleration peak's height above the lower of the minima a step before and after it.
@@ -672,6 +688,12 @@ impl EventDetector {
             signal::smooth_at(yaw, &side_kernel, j) - signal::smooth_at(yaw, &side_trend, j)
         };
 
+        // The impact's own onset, at a σ of its own (an impact is as sharp at any cadence).
+        let impact = (p.impact_smoothing_s > 0.0).then(|| {
+            self.kernels
+                .get(((p.impact_smoothing_s * fs * 2.0).round() / 2.0).max(0.5))
+        });
+
         // Final-contact candidates: steepest descents, kept until the next contact.
         let fc_near = (0.25 * step_period_s * fs).round().max(1.0) as usize;
         for i in (ia - lo)..(ib - lo).min(n) {
@@ -742,9 +764,32 @@ impl EventDetector {
                 pendulum: window.pendulum_between(j.saturating_sub(step), j),
                 up: window.last_up(),
             };
-            self.initial_contact(t[j], cues, step_period_s, height, now, out);
+            let impact_s = match (&impact, periodic) {
+                (Some(k), Some((_, r))) if r >= p.impact_min_periodicity => {
+                    // Not before the onset window: a contact is published within the
+                    // detector's stated latency of it (hop + look-ahead + onset window).
+                    let from = j
+                        .saturating_sub((p.impact_before_s * fs).round() as usize)
+                        .max(lo + onset_from);
+                    let to = j + (p.impact_after_s * fs).round() as usize;
+                    t[impact_onset(av, k, from, to).unwrap_or(j)]
+                }
+                _ => t[j],
+            };
+            self.initial_contact(t[j], impact_s, cues, step_period_s, height, now, out);
         }
     }
+}
+
+/// The steepest rise of `x` smoothed with `k` at an index in `from..=to` (clipped to where a
+/// central difference exists), or `None` where there is none.
+fn impact_onset(x: &[f64], k: &signal::Kernel, from: usize, to: usize) -> Option<usize> {
+    let (from, to) = (from.max(1), to.min(x.len().saturating_sub(2)));
+    let rise = |i: usize| signal::smooth_at(x, k, i + 1) - signal::smooth_at(x, k, i - 1);
+    (from..=to)
+        .map(|i| (i, rise(i)))
+        .max_by(|a, b| a.1.total_cmp(&b.1))
+        .map(|(i, _)| i)
 }
 
 /// `band(j)` less the mean of `band` one step before and after `j` (those within `x`).

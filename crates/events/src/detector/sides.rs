@@ -11,6 +11,7 @@ impl EventDetector {
     pub(super) fn initial_contact(
         &mut self,
         t_s: f64,
+        impact_s: f64,
         cues: SideEvidence,
         step_period_s: f64,
         prominence: f64,
@@ -47,6 +48,7 @@ impl EventDetector {
         });
         let found = FoundContact {
             t_s,
+            impact_s,
             cues,
             step_period_s,
             prominence,
@@ -124,6 +126,7 @@ impl EventDetector {
                 step_period_s: c.step_period_s,
                 decided_at_s: now,
                 side_confidence: 0.0,
+                boundary_s: t_fc,
             }
         });
         self.event_index += 1;
@@ -131,7 +134,8 @@ impl EventDetector {
         self.sides.learn(&c.cues);
         self.chain.push_back(HeldContact {
             ic: GaitEvent {
-                t_s: c.t_s,
+                t_s: c.impact_s,
+                boundary_s: c.t_s,
                 kind: EventKind::InitialContact,
                 side: side_of(self.sides.evidence(c.cues.sway)),
                 bout: c.bout,

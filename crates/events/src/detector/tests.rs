@@ -104,7 +104,7 @@ fn chain_with_pendulum(
             pendulum: [-backwards * size, 0.0, 0.0],
             up: [0.0, 0.0, 1.0],
         };
-        core.initial_contact(t, cues, 0.55, 1.0, t, &mut out);
+        core.initial_contact(t, t, cues, 0.55, 1.0, t, &mut out);
     }
     out.extend(core.finish());
     let ics = out
@@ -296,4 +296,52 @@ fn the_weight_shift_before_the_first_step_is_not_a_contact() {
     let walking: Vec<f64> = all.iter().copied().filter(|t| *t >= 5.9).collect();
     assert_eq!(contacts, walking);
     assert!(contacts.len() > 20, "{contacts:?}");
+}
+
+/// The synthetic walk with a sharp impact 50 ms after each cycle's start (a 20-ms jump of
+/// 4 m/s², as a heel strike's): the contact is reported at the impact, its step boundary stays
+/// at the smoothed onset (the same as with the refinement off, where both are that onset).
+#[test]
+fn a_contact_is_the_impacts_own_onset_and_its_boundary_the_smoothed_one() {
+    let contacts = |params: DetectorParams| {
+        let mut core = EventDetector::new(params);
+        let mut out = Vec::new();
+        for i in 0..2000 {
+            let t = i as f64 / 100.0;
+            let mut s = walking_sample(t, 0.55);
+            let after = (t / 0.55).fract() * 0.55 - 0.05;
+            if (0.0..0.02).contains(&after) {
+                s.vertical_acc_mps2 += 4.0 * after / 0.02;
+            } else if (0.02..0.1).contains(&after) {
+                s.vertical_acc_mps2 += 4.0 * (1.0 - (after - 0.02) / 0.08);
+            }
+            out.extend(core.push(s));
+        }
+        out.extend(core.finish());
+        out.into_iter()
+            .filter_map(|d| match d {
+                Detection::Event(e) if e.kind == EventKind::InitialContact => Some(e),
+                _ => None,
+            })
+            .collect::<Vec<_>>()
+    };
+    let refined = contacts(DetectorParams::default());
+    let smoothed = contacts(DetectorParams {
+        impact_smoothing_s: 0.0,
+        ..DetectorParams::default()
+    });
+    assert!(refined.len() > 25, "{} contacts", refined.len());
+    assert_eq!(refined.len(), smoothed.len());
+    for (r, s) in refined.iter().zip(&smoothed).skip(3) {
+        assert_eq!(r.boundary_s, s.boundary_s, "{r:?}");
+        assert_eq!(s.t_s, s.boundary_s, "{s:?}");
+        // Near the impact's steepest rise (60 ms into the cycle; σ = 35 ms blurs it by a
+        // sample or two), nearer than the smoothed onset.
+        let impact = (r.t_s / 0.55).floor() * 0.55 + 0.06;
+        assert!((r.t_s - impact).abs() <= 0.025, "{r:?}: impact at {impact}");
+        assert!(
+            (r.t_s - impact).abs() < (r.boundary_s - impact).abs(),
+            "{r:?}"
+        );
+    }
 }

@@ -4,6 +4,7 @@ use super::*;
 fn contact(t_s: f64, side: Side) -> GaitEvent {
     GaitEvent {
         t_s,
+        boundary_s: t_s,
         kind: EventKind::InitialContact,
         side,
         bout: 1,
@@ -338,4 +339,50 @@ fn a_restarted_detector_s_bouts_are_new_bouts_not_late_ones() {
     assert!(bouts[1].index > bouts[0].index);
     assert_eq!(core.counters.late_events, 0);
     assert_eq!(core.counters.detector_restarts, 1);
+}
+
+/// The contacts reported at the impacts' own onsets (0–60 ms after the smoothed onsets, a
+/// different delay each step) with their steps' boundaries at the smoothed onsets: the
+/// pelvis's excursion, and so each step's length, is integrated between the boundaries, as
+/// for contacts at the boundaries themselves; the step times are the contacts'.
+#[test]
+fn steps_are_divided_at_their_boundaries_and_timed_at_their_contacts() {
+    let steps = |delays: &[f64]| {
+        let mut core = ParameterEstimator::new(EstimatorParams::default());
+        for i in 0..=1000 {
+            core.push_sample(pelvis(i as f64 / 100.0, 1.0, 0.0));
+        }
+        let mut out = Vec::new();
+        for (k, delay) in delays.iter().enumerate() {
+            let side = if k % 2 == 0 { Side::Left } else { Side::Right };
+            let boundary = 1.0 + 0.55 * k as f64;
+            out.extend(core.push_event(GaitEvent {
+                t_s: boundary + delay,
+                boundary_s: boundary,
+                ..contact(boundary, side)
+            }));
+        }
+        out.extend(core.finish());
+        out.into_iter()
+            .filter_map(|o| match o {
+                Output::Step(s) => Some(s),
+                _ => None,
+            })
+            .collect::<Vec<_>>()
+    };
+    let at_boundaries = steps(&[0.0; 9]);
+    let delays = [0.0, 0.06, 0.02, 0.05, 0.0, 0.04, 0.01, 0.06, 0.03];
+    let at_impacts = steps(&delays);
+    assert_eq!(at_impacts.len(), 8);
+    assert_eq!(at_impacts.len(), at_boundaries.len());
+    for (k, (s, b)) in at_impacts.iter().zip(&at_boundaries).enumerate() {
+        assert_eq!(s.length_m, b.length_m, "step {k}");
+        assert_eq!(s.excursion_m, b.excursion_m, "step {k}");
+        assert!(
+            (s.start_s - (b.start_s + delays[k])).abs() < 1e-12,
+            "step {k}"
+        );
+        let duration = 0.55 + delays[k + 1] - delays[k];
+        assert!((s.duration_s - duration).abs() < 1e-12, "step {k}");
+    }
 }
