@@ -706,7 +706,8 @@ fn other_sampling_rates_give_the_same_walk() {
 /// patient's): the detector's parameters are in seconds and follow the cadence, so the steady
 /// walk's contacts are the original's × 1.5 and its strides as long. Only the walk's ends
 /// change: the slowed walk's gentler first and last steps fall below the walking threshold
-/// (an acceleration), and the false contact of gait initiation goes with them.
+/// (an acceleration), and the false contact of gait initiation goes with them; a first or last
+/// contact may be the smoothed onset in one walk and the impact's own in the other.
 #[test]
 fn a_walk_played_slower_gives_the_same_steps() {
     let dir = tempfile::tempdir().unwrap();
@@ -732,8 +733,15 @@ fn a_walk_played_slower_gives_the_same_steps() {
     let expected: Vec<f64> = contacts(&original).iter().map(|t| t * factor).collect();
     let got = contacts(&slowed);
     let near = |t: f64, among: &[f64]| among.iter().any(|x| (x - t).abs() <= 0.05);
+    // The walk's first and last contacts may also differ by the impact onset's reach (11 % of
+    // the slowed 0.83-s step): whether the walk is regular enough for the impact's own onset
+    // (the 3-s frame's periodicity, in seconds) changes at the ends with their gentler steps.
+    let reach = 0.11 * 0.55 * factor;
+    let near_end = |t: f64| expected.iter().any(|x| (x - t).abs() <= 0.05 + reach);
+    let ends = [got.first().copied(), got.last().copied()];
     assert!(
-        got.iter().all(|&t| near(t, &expected)),
+        got.iter()
+            .all(|&t| near(t, &expected) || (ends.contains(&Some(t)) && near_end(t))),
         "{got:?} vs {expected:?}"
     );
     let kept = expected.iter().filter(|&&t| near(t, &got)).count();

@@ -90,14 +90,15 @@ pub struct DetectorParams {
     /// A contact's prominence, as a fraction of the smoothed signal's standard deviation.
     pub prominence_fraction: f64,
     /// The contact reported is the impact's own onset: the steepest rise of the vertical
-    /// acceleration smoothed over this σ (fixed: an impact is as sharp at any cadence), from
-    /// `impact_before_s` before the smoothed onset to `impact_after_s` after it, where the walk
-    /// is regular (the frame's periodicity at least `impact_min_periodicity`); elsewhere the
-    /// smoothed onset. The steps are still divided at the smoothed onsets (`boundary_s`: the
-    /// same phase of every step). 0: the smoothed onset everywhere.
-    pub impact_smoothing_s: f64,
-    pub impact_before_s: f64,
-    pub impact_after_s: f64,
+    /// acceleration smoothed over this fraction of the step period (as σ; 35 ms at a 0.55-s
+    /// step, where `smoothing_fraction` gives 55 ms), from `impact_before_fraction` of a step
+    /// before the smoothed onset to `impact_after_fraction` after it, where the walk is regular
+    /// (the frame's periodicity at least `impact_min_periodicity`); elsewhere the smoothed
+    /// onset. The steps are still divided at the smoothed onsets (`boundary_s`: the same phase
+    /// of every step). 0: the smoothed onset everywhere.
+    pub impact_smoothing_fraction: f64,
+    pub impact_before_fraction: f64,
+    pub impact_after_fraction: f64,
     pub impact_min_periodicity: f64,
     /// A longer pause than this between contacts ends the walking bout.
     pub max_break_s: f64,
@@ -165,9 +166,9 @@ impl Default for DetectorParams {
             max_smoothing_s: 0.25,
             onset_window_s: 0.25,
             prominence_fraction: 0.25,
-            impact_smoothing_s: 0.035,
-            impact_before_s: 0.05,
-            impact_after_s: 0.06,
+            impact_smoothing_fraction: 0.064,
+            impact_before_fraction: 0.036,
+            impact_after_fraction: 0.11,
             impact_min_periodicity: 0.6,
             max_break_s: 3.0,
             max_gap_s: 1.0,
@@ -688,10 +689,11 @@ impl EventDetector {
             signal::smooth_at(yaw, &side_kernel, j) - signal::smooth_at(yaw, &side_trend, j)
         };
 
-        // The impact's own onset, at a σ of its own (an impact is as sharp at any cadence).
-        let impact = (p.impact_smoothing_s > 0.0).then(|| {
-            self.kernels
-                .get(((p.impact_smoothing_s * fs * 2.0).round() / 2.0).max(0.5))
+        // The impact's own onset, at a σ of its own (a smaller share of the step).
+        let impact = (p.impact_smoothing_fraction > 0.0).then(|| {
+            self.kernels.get(
+                ((p.impact_smoothing_fraction * step_period_s * fs * 2.0).round() / 2.0).max(0.5),
+            )
         });
 
         // Final-contact candidates: steepest descents, kept until the next contact.
@@ -769,9 +771,11 @@ impl EventDetector {
                     // Not before the onset window: a contact is published within the
                     // detector's stated latency of it (hop + look-ahead + onset window).
                     let from = j
-                        .saturating_sub((p.impact_before_s * fs).round() as usize)
+                        .saturating_sub(
+                            (p.impact_before_fraction * step_period_s * fs).round() as usize
+                        )
                         .max(lo + onset_from);
-                    let to = j + (p.impact_after_s * fs).round() as usize;
+                    let to = j + (p.impact_after_fraction * step_period_s * fs).round() as usize;
                     t[impact_onset(av, k, from, to).unwrap_or(j)]
                 }
                 _ => t[j],

@@ -327,7 +327,7 @@ fn a_contact_is_the_impacts_own_onset_and_its_boundary_the_smoothed_one() {
     };
     let refined = contacts(DetectorParams::default());
     let smoothed = contacts(DetectorParams {
-        impact_smoothing_s: 0.0,
+        impact_smoothing_fraction: 0.0,
         ..DetectorParams::default()
     });
     assert!(refined.len() > 25, "{} contacts", refined.len());
