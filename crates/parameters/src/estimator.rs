@@ -249,8 +249,8 @@ impl ParameterEstimator {
             return out;
         }
         // Between the same phase of the two steps (the smoothed onsets), where the pelvis's
-        // vertical velocity repeats: the impacts' own onsets lie up to 50 ms before and 60 ms
-        // after it, a different delay each step.
+        // vertical velocity repeats: the impacts' own onsets lie up to 4 % of a step before
+        // and 11 % after it, a different delay each step.
         let excursion = excursion(
             &self.samples,
             a.boundary_s,

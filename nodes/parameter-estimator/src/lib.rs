@@ -104,12 +104,13 @@ impl ParameterEstimatorNode {
             _ => Side::Unknown,
         };
         let t_s = ns.saturating_sub(t0) as f64 * 1e-9;
-        // On the same clock as the samples; a boundary before them is the stamp's.
+        // On the same clock as the samples. A boundary lies a fraction of a step from its
+        // contact: one before the samples, or further than a second away, is the stamp's.
         let boundary_s = m
             .step_boundary
             .as_ref()
             .and_then(gait_schemas::time::ns_from_timestamp)
-            .filter(|&b| b >= t0)
+            .filter(|&b| b >= t0 && b.abs_diff(ns) <= 1_000_000_000)
             .map_or(t_s, |b| (b - t0) as f64 * 1e-9);
         Some(GaitEvent {
             t_s,
@@ -404,8 +405,8 @@ mod tests {
     use super::*;
 
     /// A contact's step boundary goes over the bus as a time of its own and comes back on the
-    /// samples' clock; a contact without one (a final contact, an older recording) is divided
-    /// at its stamp.
+    /// samples' clock; a contact without one (a final contact, an older recording), or with one
+    /// further from it than any step, is divided at its stamp.
     #[test]
     fn a_contacts_step_boundary_crosses_the_bus() {
         let t0 = 1_700_000_000_000_000_000;
@@ -431,6 +432,14 @@ mod tests {
         };
         let message = gait_event_detector::event_message(&unrefined, None, false, 0, t0);
         assert!(message.step_boundary.is_none());
+        let got = ParameterEstimatorNode::event(&message, ns, t0).unwrap();
+        assert_eq!(got.boundary_s, got.t_s);
+        // A boundary no contact has (a damaged or made-up message): the stamp's.
+        let far = GaitEvent {
+            boundary_s: contact.t_s - 5.0,
+            ..contact
+        };
+        let message = gait_event_detector::event_message(&far, None, false, 0, t0);
         let got = ParameterEstimatorNode::event(&message, ns, t0).unwrap();
         assert_eq!(got.boundary_s, got.t_s);
     }
