@@ -549,6 +549,11 @@ pub struct Recovered {
     /// not in the output: lost with the damaged chunks (or before the recorder). What a killed
     /// recorder never wrote, after its last message, no numbering can show.
     pub missing_messages: u64,
+    /// Messages the file's own summary counts that could not be read (lost with the damaged
+    /// chunks, wherever they were: also at the head or the tail of a topic, which the numbering
+    /// cannot show), beside the undeclared ones; `None` when the file has no intact summary (a
+    /// killed recording has none).
+    pub lost_messages: Option<u64>,
 }
 
 /// Rewrites an unfinished (killed) or damaged recording into a complete one: every message and
@@ -581,9 +586,15 @@ pub fn recover(input: &Path, output: &Path, overwrite: bool) -> Result<Recovered
         skipped_bytes: 0,
         undeclared_messages: 0,
         missing_messages: 0,
+        lost_messages: None,
     };
     let mut sequences = gait_model::SequenceTracker::default();
-    let mut channels = Channels::recovering(crate::scan::read_summary(bytes).ok());
+    let summary = crate::scan::read_summary(bytes).ok();
+    let counted = summary
+        .as_ref()
+        .and_then(|s| s.stats.as_ref())
+        .map(|s| s.message_count);
+    let mut channels = Channels::recovering(summary);
     let mut unknown_schema = 0u64;
     let mut failure: Option<RecordingError> = None;
     let mut metadata: Vec<(String, BTreeMap<String, String>)> = Vec::new();
@@ -652,6 +663,10 @@ pub fn recover(input: &Path, output: &Path, overwrite: bool) -> Result<Recovered
     recovered.skipped_bytes = report.skipped_bytes;
     recovered.undeclared_messages = channels.undeclared + unknown_schema;
     recovered.missing_messages = sequences.missing;
+    recovered.lost_messages = counted.map(|n| {
+        n.saturating_sub(recovered.messages)
+            .saturating_sub(recovered.undeclared_messages)
+    });
     let mut note = BTreeMap::new();
     note.insert("source".to_owned(), input.display().to_string());
     note.insert("messages".to_owned(), recovered.messages.to_string());
@@ -668,6 +683,9 @@ pub fn recover(input: &Path, output: &Path, overwrite: bool) -> Result<Recovered
         "missing_messages".to_owned(),
         recovered.missing_messages.to_string(),
     );
+    if let Some(lost) = recovered.lost_messages {
+        note.insert("lost_messages".to_owned(), lost.to_string());
+    }
     for (topic, n) in sequences.missing_by_key() {
         note.insert(format!("missing/{topic}"), n.to_string());
     }

@@ -119,6 +119,12 @@ async fn run(cli: Cli) -> anyhow::Result<()> {
                     r.damaged_chunks, r.skipped_bytes, r.undeclared_messages
                 );
             }
+            if let Some(lost) = r.lost_messages.filter(|&n| n > 0) {
+                eprintln!(
+                    "lost: {lost} of the messages the file's summary counts are not in {} (in the damaged chunks)",
+                    output.display()
+                );
+            }
             if r.missing_messages > 0 {
                 eprintln!(
                     "missing: {} messages numbered by their publishers between recovered ones are not in {} (lost with the damage, or before they were recorded)",

@@ -679,17 +679,25 @@ fn damaged_recordings() {
                 assert!(n + total / 4 >= total, "{k}: {n} of {total}:\n{said}");
             }
             // What the numbering says is missing is what was lost, but for messages after the
-            // last recovered one of their topic (a damaged tail), which no numbering can show.
+            // last recovered one of their topic (a damaged tail), which no numbering can show;
+            // the file's summary, where intact, counts those too.
             let missing: u64 = said
                 .split("missing: ")
                 .nth(1)
                 .and_then(|r| r.split(' ').next())
                 .map_or(0, |v| v.parse().unwrap());
+            let lost: Option<u64> = said.lines().find_map(|l| {
+                l.strip_prefix("lost: ")?
+                    .split_once(" of the messages the file's summary counts")?
+                    .0
+                    .parse()
+                    .ok()
+            });
             assert!(
-                n + missing <= total,
-                "{k}: {n} + {missing} of {total}:\n{said}"
+                n + missing.max(lost.unwrap_or(0)) <= total,
+                "{k}: {n} + {missing} ({lost:?}) of {total}:\n{said}"
             );
-            if n + missing == total {
+            if n + missing.max(lost.unwrap_or(0)) == total {
                 accounted += 1;
             } else {
                 eprintln!("{k}: {n} + {missing} of {total}");
@@ -701,7 +709,7 @@ fn damaged_recordings() {
     }
     assert!(salvaged_some >= 36, "{salvaged_some} of 40 recovered");
     eprintln!("{accounted} of {salvaged_some} recovered files: every lost message counted");
-    assert!(accounted >= 36, "{accounted} of {salvaged_some}");
+    assert_eq!(accounted, salvaged_some);
     // A damaged chunk: info and replay say so and how to recover.
     let mut damaged = bytes.clone();
     let middle = bytes.len() / 2;

@@ -136,24 +136,45 @@ fn recovery_counts_the_messages_a_damaged_chunk_took() {
     while at + 9 <= bytes.len() {
         let len = u64::from_le_bytes(bytes[at + 1..at + 9].try_into().unwrap()) as usize;
         if bytes[at] == 0x06 {
-            chunks.push(at);
+            chunks.push((at, len));
         }
         at += 9 + len;
     }
     assert!(chunks.len() > 10, "{} chunks", chunks.len());
     let mut damaged = bytes.clone();
-    damaged[chunks[4] + 200] ^= 0x40;
+    damaged[chunks[4].0 + 200] ^= 0x40;
     let input = dir.path().join("damaged.mcap");
     std::fs::write(&input, &damaged).unwrap();
     let rec = recover(&input, &out, true).unwrap();
     assert!(rec.damaged_chunks >= 1 && rec.messages < n, "{rec:?}");
     assert_eq!(rec.undeclared_messages, 0, "{rec:?}");
     assert_eq!(rec.missing_messages, n - rec.messages, "{rec:?}");
+    assert_eq!(rec.lost_messages, Some(n - rec.messages), "{rec:?}");
     let meta = Recording::open(&out).unwrap().metadata().unwrap();
     assert_eq!(
         meta["recovery"]["missing_messages"],
         (n - rec.messages).to_string()
     );
+    assert_eq!(
+        meta["recovery"]["lost_messages"],
+        (n - rec.messages).to_string()
+    );
+    // The first and the last chunk of messages (the first chunk holds only the declarations):
+    // no numbering shows what they took, the summary does.
+    for (at, len) in [chunks[1], *chunks.last().unwrap()] {
+        let mut damaged = bytes.clone();
+        // In its records (past the chunk's 9-byte head and its own 40-byte header).
+        damaged[at + 9 + len.min(400) / 2] ^= 0x40;
+        std::fs::write(&input, &damaged).unwrap();
+        let rec = recover(&input, &out, true).unwrap();
+        assert!(rec.damaged_chunks >= 1 && rec.messages < n, "{rec:?}");
+        assert!(rec.missing_messages < n - rec.messages, "{rec:?}");
+        assert_eq!(rec.lost_messages, Some(n - rec.messages), "{rec:?}");
+    }
+    // A killed recording has no summary: what it lost cannot be known.
+    std::fs::write(&input, &bytes[..chunks[6].0]).unwrap();
+    let rec = recover(&input, &out, true).unwrap();
+    assert_eq!(rec.lost_messages, None, "{rec:?}");
 }
 
 /// `gait recover NAME.mcap.part -o NAME.mcap` (and the default output, the same name) leaves
