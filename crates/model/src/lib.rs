@@ -23,4 +23,4 @@ pub use gait::{
 };
 pub use imu::ImuSample;
 pub use operator::Operator;
-pub use sequence::SequenceTracker;
+pub use sequence::{RestartGaps, SequenceTracker};

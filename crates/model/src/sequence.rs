@@ -49,6 +49,41 @@ impl SequenceTracker {
     }
 }
 
+/// Samples of a regularly sampled stream lost while its publisher was down: its numbering
+/// starts again, the sample clock (the stamps) does not, so the stamps' gap across the
+/// restart, in sample periods, is what was never published. (Within one publisher's life its
+/// numbering counts the losses: [`SequenceTracker`].)
+#[derive(Debug, Default)]
+pub struct RestartGaps {
+    last: Option<(u64, u64)>,
+    /// Restarts seen, and the samples missing at them in all.
+    pub restarts: u64,
+    pub missing: u64,
+}
+
+impl RestartGaps {
+    /// A sample numbered `seq`, stamped `stamp_ns`, of a stream at `rate_hz`: the samples
+    /// missing just before it if its publisher restarted (0 otherwise, or if it cannot say).
+    pub fn observe(&mut self, seq: u64, stamp_ns: u64, rate_hz: f64) -> u64 {
+        let Some((last_seq, last_stamp)) = self.last.replace((seq, stamp_ns)) else {
+            return 0;
+        };
+        // Back by more than a repeated message: the tracker's reset.
+        if seq >= last_seq {
+            return 0;
+        }
+        self.restarts += 1;
+        if !(rate_hz.is_finite() && rate_hz > 0.0) {
+            return 0;
+        }
+        // A cast saturates: a wild stamp cannot overflow the count.
+        let periods = (stamp_ns.saturating_sub(last_stamp) as f64 * rate_hz / 1e9).round();
+        let missing = (periods - 1.0).max(0.0) as u64;
+        self.missing = self.missing.saturating_add(missing);
+        missing
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -68,5 +103,26 @@ mod tests {
         assert_eq!(t.observe("a", 2), 1);
         assert_eq!((t.gaps, t.missing), (2, 4));
         assert_eq!(t.missing_by_key().collect::<Vec<_>>(), [("a", 4)]);
+    }
+
+    #[test]
+    fn samples_lost_at_a_restart_are_the_stamps_gap() {
+        let mut g = RestartGaps::default();
+        let ms = 1_000_000;
+        // 100 Hz: samples 0..3, the publisher restarts, its first sample is the device's 53rd.
+        for seq in 0..4 {
+            assert_eq!(g.observe(seq, 1_000 * ms + seq * 10 * ms, 100.0), 0);
+        }
+        assert_eq!(g.observe(3, 1_030 * ms, 100.0), 0, "a repeated message");
+        assert_eq!(g.observe(0, 1_530 * ms, 100.0), 49, "samples 4..52");
+        assert_eq!(g.observe(1, 1_540 * ms, 100.0), 0);
+        assert_eq!(g.observe(9, 1_620 * ms, 100.0), 0, "a gap in its numbering");
+        // Jitter of the stamps rounds away; a stamp going back or no rate counts no sample.
+        assert_eq!(g.observe(0, 1_650 * ms + 2 * ms, 100.0), 2);
+        assert_eq!(g.observe(5, 1_700 * ms, 100.0), 0);
+        assert_eq!(g.observe(0, 10 * ms, 100.0), 0);
+        assert_eq!(g.observe(1, 20 * ms, 100.0), 0);
+        assert_eq!(g.observe(0, 40 * ms, f64::NAN), 0);
+        assert_eq!((g.restarts, g.missing), (4, 51));
     }
 }

@@ -7,9 +7,10 @@ use anyhow::Context;
 use gait_calibration::core::{
     CalibratedSample, CalibrationFile, CalibratorCore, Mounting, RawSample, temperature_c,
 };
-use gait_model::AxisMap;
 use gait_model::formats::calibration::TriadCalibration as TriadFile;
+use gait_model::{AxisMap, RestartGaps};
 use gait_runtime::{Counters, NodeOperator, Outbox, Wiring};
+use gait_schemas::Stamped;
 use gait_schemas::foxglove::Vector3;
 use gait_schemas::topics::{CALIBRATION, IMU_CALIBRATED, IMU_RAW};
 use gait_schemas::v1::{
@@ -73,6 +74,8 @@ pub struct CalibratorNode {
     ticks: u64,
     reported_rotation: bool,
     calibrated: Vec<(CalibratedSample, Source)>,
+    /// The device's samples no bridge read while one was down (a restarted bridge cannot know).
+    bridge_restarts: RestartGaps,
 }
 
 impl NodeOperator for CalibratorNode {
@@ -127,6 +130,7 @@ impl NodeOperator for CalibratorNode {
             ticks: 0,
             reported_rotation: false,
             calibrated: Vec::new(),
+            bridge_restarts: RestartGaps::default(),
         })
     }
 
@@ -138,9 +142,23 @@ impl NodeOperator for CalibratorNode {
     }
 
     fn push(&mut self, m: ImuRaw, out: &mut Outbox) -> anyhow::Result<()> {
+        let mut flags = m.flags;
+        if let Some(stamp) = m.stamp_ns() {
+            let seq = m.header.as_ref().map_or(0, |h| h.seq);
+            let missing = self
+                .bridge_restarts
+                .observe(seq, stamp, f64::from(m.odr_hz));
+            if missing > 0 {
+                flags |= ImuFlag::GapBefore as u32;
+                tracing::warn!(
+                    "the serial bridge restarted: {missing} samples ({:.2} s) were not read",
+                    missing as f64 / f64::from(m.odr_hz)
+                );
+            }
+        }
         let source = Source {
             header: m.header.clone(),
-            flags: m.flags,
+            flags,
             temperature: m.has_temperature.then_some(m.temperature),
         };
         let mut calibrated = std::mem::take(&mut self.calibrated);
@@ -210,5 +228,9 @@ impl NodeOperator for CalibratorNode {
             );
         }
         status.set("held_dropped", self.core.dropped as f64);
+        status.set(
+            "samples_lost_at_bridge_restarts",
+            self.bridge_restarts.missing as f64,
+        );
     }
 }

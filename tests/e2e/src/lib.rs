@@ -185,6 +185,16 @@ pub fn bridge_launch(dir: &Path, port: &Path, recording: &Path, extra: &str) -> 
     )
 }
 
+/// Writes a calibration file (`gait calibrate`'s format) of an ideal unit but for an
+/// accelerometer bias `acc_bias` (m/s², sensor axes), for the calibrator node.
+pub fn write_calibration(path: &Path, acc_bias: [f64; 3]) {
+    let [x, y, z] = acc_bias;
+    let text = format!(
+        r#"{{"format":"gait-calibration/1","method":"by hand","model":"calibrated = matrix * (raw - bias)","gravity_mps2":9.81,"sampling_rate_hz":238.0,"poses":12,"pose_spread":1.0,"accelerometer":{{"matrix":[[1,0,0],[0,1,0],[0,0,1]],"bias":[{x:?},{y:?},{z:?}],"residual_rms":0.0,"converged":true}},"gyroscope":{{"matrix":[[1,0,0],[0,1,0],[0,0,1]],"bias":[0,0,0],"residual_rms":0.0,"converged":true}},"verdict":"ok","warnings":[]}}"#
+    );
+    std::fs::write(path, text).expect("writing the calibration file");
+}
+
 /// The raw samples and the serial bridge's last status in a recording of `bridge_launch`.
 pub fn bridged_samples(
     recording: &Path,
@@ -377,4 +387,52 @@ pub fn csv_slowed(source: &Path, path: &Path, factor: f64) -> PathBuf {
     }
     std::fs::write(path, out).expect("writing the CSV");
     path.to_path_buf()
+}
+
+/// The child of `parent` whose executable name starts with `name` (the kernel keeps 15 bytes).
+pub fn child_named(parent: u32, name: &str) -> Option<i32> {
+    let short = &name[..name.len().min(15)];
+    std::fs::read_dir("/proc")
+        .ok()?
+        .flatten()
+        .find_map(|entry| {
+            let pid: i32 = entry.file_name().to_str()?.parse().ok()?;
+            let stat = std::fs::read_to_string(entry.path().join("stat")).ok()?;
+            // pid (comm) state ppid ...
+            let (comm, rest) = stat.split_once(") ")?;
+            let comm = comm.split_once(" (")?.1;
+            let ppid: u32 = rest.split_whitespace().nth(1)?.parse().ok()?;
+            (ppid == parent && comm == short).then_some(pid)
+        })
+}
+
+/// `gait info FILE --json`, which must succeed.
+pub fn info_json(path: &Path) -> serde_json::Value {
+    let info = gait(&["info", &path.to_string_lossy(), "--json"]);
+    assert!(info.status.success(), "{}", text(&info));
+    serde_json::from_slice(&info.stdout).unwrap()
+}
+
+/// kill -9 of a process (a node, to see what its loss costs).
+pub fn sigkill(pid: i32) {
+    nix::sys::signal::kill(
+        nix::unistd::Pid::from_raw(pid),
+        nix::sys::signal::Signal::SIGKILL,
+    )
+    .expect("sending SIGKILL");
+}
+
+/// The last status on `topic` (`gait/<device>/status/<node>`) in a recording's `messages`;
+/// `log` (the launch's output) goes into the failure.
+pub fn last_status(
+    messages: &[DecodedMessage],
+    topic: &str,
+    log: &str,
+) -> gait_schemas::v1::NodeStatus {
+    use prost::Message;
+    let found = on_topic(messages, topic);
+    let m = found
+        .last()
+        .unwrap_or_else(|| panic!("no {topic} in the recording\n{log}"));
+    gait_schemas::v1::NodeStatus::decode(m.data.as_slice()).expect("a NodeStatus")
 }

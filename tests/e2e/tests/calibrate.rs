@@ -108,11 +108,7 @@ fn the_calibrator_node_turns_raw_counts_into_calibrated_body_axes() {
     let recording = dir.path().join("cal.mcap");
     // A unit lying still, z up; mounted so that its z points forward and x up.
     let cal = dir.path().join("unit.json");
-    std::fs::write(
-        &cal,
-        r#"{"format":"gait-calibration/1","method":"by hand","model":"calibrated = matrix * (raw - bias)","gravity_mps2":9.81,"sampling_rate_hz":238.0,"poses":12,"pose_spread":1.0,"accelerometer":{"matrix":[[1,0,0],[0,1,0],[0,0,1]],"bias":[0,0,0.2],"residual_rms":0.0,"converged":true},"gyroscope":{"matrix":[[1,0,0],[0,1,0],[0,0,1]],"bias":[0,0,0],"residual_rms":0.0,"converged":true},"verdict":"ok","warnings":[]}"#,
-    )
-    .unwrap();
+    write_calibration(&cal, [0.0, 0.0, 0.2]);
     let launch = write_launch(
         dir.path(),
         free_port(),

@@ -1,6 +1,7 @@
 //! The device link end to end over a pseudo-terminal: the simulated sensor unit (firmware
 //! protocol, 238 Hz, clock error, Bluetooth bursts, stalls, corrupted bytes, disconnects) →
-//! serial bridge → recorder; checked against the simulator's truth.
+//! serial bridge → recorder; checked against the simulator's truth. And the bridge and the
+//! calibrator killed and restarted while the unit streams.
 //!
 //! Set GAIT_LONG_TESTS=1 for the full 10-minute run (CI does); otherwise 45 s.
 use std::collections::{BTreeMap, BTreeSet};
@@ -279,4 +280,210 @@ fn tcp_link_with_a_csv_source_in_sensor_counts() {
         / imu.len() as f64;
     assert!((mean_x - 9.81).abs() < 0.6, "{mean_x}");
     assert!(!on_topic(&messages, "gait/lb01/device").is_empty());
+}
+
+/// kill -9 of the calibrator, then of the serial bridge, each restarted by the launcher, while
+/// the simulated unit streams a walk at 238 Hz over `link` (`pty` or `tcp`): each costs under
+/// a second of samples, and every one is counted. The launcher counts both restarts and their
+/// signal; the calibrator counts its input's sequence starting again and, from the device's
+/// clock, the samples no bridge read (`samples_lost_at_bridge_restarts`), and flags the first
+/// after them; the recording shows each topic's publisher restart. The restarted bridge's
+/// samples go on from the device's counter, stamped from its clock as before (the simulator's
+/// truth), in order, none twice. Returns the samples the bridge's restart lost.
+fn bridge_and_calibrator_killed(link: &str) -> u64 {
+    use gait_schemas::v1::ImuCalibrated;
+    let dir = tempfile::tempdir().unwrap();
+    let (sim_link, bridge_port) = match link {
+        "pty" => {
+            let tty = dir.path().join("tty").display().to_string();
+            (["--pty".to_owned(), tty.clone()], tty)
+        }
+        _ => {
+            let address = format!("127.0.0.1:{}", free_port());
+            (
+                ["--tcp".to_owned(), address.clone()],
+                format!("tcp://{address}"),
+            )
+        }
+    };
+    let truth_path = dir.path().join("truth.json");
+    let recording = dir.path().join("session.mcap");
+    let calibration = dir.path().join("unit.json");
+    write_calibration(&calibration, [0.0, 0.0, 0.0]);
+    let sim = Command::new(bin("gait"))
+        .arg("sim")
+        .args(&sim_link)
+        .args(["--duration", "18", "--source", "walk", "--truth"])
+        .arg(&truth_path)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let restart = "restart: always, restart_delay_s: 0.2";
+    let launch = write_launch(
+        dir.path(),
+        free_port(),
+        &format!(
+            "  - {{ id: recorder, bin: gait-recorder, params: {{ output: '{}' }} }}\n  - {{ id: calibrator, bin: gait-calibrator, params: {{ calibration: '{}', axes: 'x=up,y=right,z=forward' }}, {restart} }}\n  - {{ id: serial-bridge, bin: gait-serial-bridge, params: {{ port: '{bridge_port}', max-retry-s: 0.2 }}, {restart} }}\n",
+            recording.display(),
+            calibration.display(),
+        ),
+    );
+    let launcher = start_launch(&launch);
+    let kill = |name: &str| {
+        let pid = child_named(launcher.id(), name).unwrap_or_else(|| panic!("no {name} running"));
+        sigkill(pid);
+    };
+    std::thread::sleep(Duration::from_secs(6));
+    kill("gait-calibrator");
+    std::thread::sleep(Duration::from_secs(5));
+    kill("gait-serial-bridge");
+    let sim = sim.wait_with_output().unwrap();
+    assert!(sim.status.success(), "{}", text(&sim));
+    // The restarted bridge holds its first 2 s to fit the device's clock.
+    std::thread::sleep(Duration::from_secs(3));
+    let log = text(&stop_launch(launcher));
+    let messages = read_independently(&recording);
+    let raw: Vec<ImuRaw> = on_topic(&messages, "gait/lb01/imu/raw")
+        .iter()
+        .map(|m| ImuRaw::decode(m.data.as_slice()).unwrap())
+        .collect();
+    let calibrated: Vec<ImuCalibrated> = on_topic(&messages, "gait/lb01/imu/calibrated")
+        .iter()
+        .map(|m| ImuCalibrated::decode(m.data.as_slice()).unwrap())
+        .collect();
+    let second: u64 = 238;
+
+    // The device's samples: in order, none twice; at most one hole (the bridge's outage),
+    // under a second.
+    let counters: Vec<u64> = raw.iter().map(|m| m.device_counter_unwrapped).collect();
+    assert!(
+        counters.len() as u64 > 12 * second,
+        "{} samples\n{log}",
+        counters.len()
+    );
+    assert!(
+        counters.windows(2).all(|w| w[0] < w[1]),
+        "{link}: the samples are not in order, or some twice"
+    );
+    let holes: Vec<(u64, u64)> = counters
+        .windows(2)
+        .filter(|w| w[1] > w[0] + 1)
+        .map(|w| (w[0], w[1] - w[0] - 1))
+        .collect();
+    let lost: u64 = holes.iter().map(|h| h.1).sum();
+    eprintln!("{link}: the bridge's restart lost {lost} samples {holes:?} (after sample, lost)");
+    assert!(
+        holes.len() <= 1 && lost <= second,
+        "{link}: {holes:?}\n{log}"
+    );
+    // Stamped from the device's clock before and after the restart (where its numbering
+    // started again).
+    let restarted = raw
+        .windows(2)
+        .position(|w| w[1].header.as_ref().unwrap().seq < w[0].header.as_ref().unwrap().seq)
+        .map(|i| i + 1)
+        .unwrap_or_else(|| panic!("{link}: the bridge's numbering did not start again"));
+    let truth: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(&truth_path).unwrap()).unwrap();
+    let t0 = truth["t0_unix_ns"].as_u64().unwrap() as f64;
+    let fs = truth["fs_hz"].as_f64().unwrap();
+    let worst = |s: &[ImuRaw]| {
+        s.iter()
+            .map(|m| {
+                (m.stamp_ns().unwrap() as f64 - (t0 + m.device_counter_unwrapped as f64 * 1e9 / fs))
+                    .abs()
+                    / 1e6
+            })
+            .fold(0.0, f64::max)
+    };
+    let (before, after) = raw.split_at(restarted);
+    eprintln!(
+        "{link}: worst stamp error before / after the bridge's restart: {:.3} / {:.3} ms",
+        worst(before),
+        worst(after)
+    );
+    assert!(worst(before) < 1.0 && worst(after) < 1.0, "{link}");
+
+    // The calibrator's outage: the raw samples it did not calibrate, one run under a second.
+    let stamps: std::collections::BTreeSet<u64> =
+        calibrated.iter().map(|c| c.stamp_ns().unwrap()).collect();
+    let (first, last) = (*stamps.first().unwrap(), *stamps.last().unwrap());
+    let uncalibrated: Vec<usize> = raw
+        .iter()
+        .enumerate()
+        .filter(|(_, m)| {
+            let t = m.stamp_ns().unwrap();
+            (first..=last).contains(&t) && !stamps.contains(&t)
+        })
+        .map(|(i, _)| i)
+        .collect();
+    eprintln!(
+        "{link}: the calibrator's restart lost {} samples",
+        uncalibrated.len()
+    );
+    assert!(
+        uncalibrated.windows(2).all(|w| w[1] == w[0] + 1),
+        "{link}: raw samples not calibrated outside the calibrator's outage"
+    );
+    assert!(uncalibrated.len() as u64 <= second, "{link}");
+
+    // On the bus, and in the recording.
+    let status = |topic: &str| last_status(&messages, topic, &log);
+    let launcher = status("gait/lb01/status/launcher");
+    for node in ["calibrator", "serial-bridge"] {
+        assert_eq!(
+            (
+                launcher.counters.get(&format!("restarts.{node}")),
+                launcher.counters.get(&format!("last_exit.{node}"))
+            ),
+            (Some(&1.0), Some(&-9.0)),
+            "{node}: {launcher:?}"
+        );
+    }
+    // The calibrator, restarted before the bridge, saw the bridge's numbering start again.
+    let calibrator = status("gait/lb01/status/calibrator");
+    assert_eq!(
+        (
+            calibrator.counters.get("sequence_resets"),
+            calibrator.counters.get("samples_lost_at_bridge_restarts")
+        ),
+        (Some(&1.0), Some(&(lost as f64))),
+        "{link}: {calibrator:?}"
+    );
+    let flagged: Vec<u64> = calibrated
+        .iter()
+        .filter(|c| c.flags & ImuFlag::GapBefore as u32 != 0)
+        .map(|c| c.stamp_ns().unwrap())
+        .collect();
+    let expected: Vec<u64> = holes.iter().map(|_| after[0].stamp_ns().unwrap()).collect();
+    assert_eq!(flagged, expected, "{link}");
+    let info = info_json(&recording);
+    for topic in ["gait/lb01/imu/raw", "gait/lb01/imu/calibrated"] {
+        assert_eq!(
+            info["topics"][topic]["publisher_restarts"], 1,
+            "{topic}: {}",
+            info["topics"][topic]
+        );
+    }
+    lost
+}
+
+/// On a serial port (here a pseudo-terminal, as /dev/rfcomm0) the kernel holds what the
+/// device sends while no bridge reads: a restarted bridge reads on where the killed one
+/// stopped.
+#[test]
+fn a_killed_bridge_or_calibrator_on_a_serial_port_costs_under_a_second() {
+    bridge_and_calibrator_killed("pty");
+}
+
+/// On a link that closes with its reader (TCP here; Bluetooth's RFCOMM socket likewise) the
+/// device's samples of the bridge's outage are lost: counted from the device's clock.
+#[test]
+fn a_killed_bridge_on_a_closing_link_loses_under_a_second_and_counts_it() {
+    let lost = bridge_and_calibrator_killed("tcp");
+    assert!(
+        lost > 0,
+        "the link closed with the bridge: its outage was lost"
+    );
 }

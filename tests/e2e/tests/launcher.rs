@@ -65,30 +65,11 @@ fn a_busy_router_port_is_a_clear_error() {
     drop(listener);
 }
 
-/// The child of `parent` whose executable name starts with `name` (the kernel keeps 15 bytes).
-fn child_named(parent: u32, name: &str) -> Option<i32> {
-    let short = &name[..name.len().min(15)];
-    std::fs::read_dir("/proc")
-        .ok()?
-        .flatten()
-        .find_map(|entry| {
-            let pid: i32 = entry.file_name().to_str()?.parse().ok()?;
-            let stat = std::fs::read_to_string(entry.path().join("stat")).ok()?;
-            // pid (comm) state ppid ...
-            let (comm, rest) = stat.split_once(") ")?;
-            let comm = comm.split_once(" (")?.1;
-            let ppid: u32 = rest.split_whitespace().nth(1)?.parse().ok()?;
-            (ppid == parent && comm == short).then_some(pid)
-        })
-}
-
 /// A node killed with SIGKILL and restarted (`restart: always`) shows on the bus: the launcher's
 /// status counts the restart and its signal, and the node downstream counts its input's sequence
 /// starting again, both in the recording.
 #[test]
 fn a_restart_is_published_and_counted_downstream() {
-    use gait_schemas::v1::NodeStatus;
-    use prost::Message;
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("out");
     let launch = write_launch(
@@ -113,22 +94,12 @@ fn a_restart_is_published_and_counted_downstream() {
         std::thread::sleep(Duration::from_millis(100));
     };
     std::thread::sleep(Duration::from_secs(4));
-    nix::sys::signal::kill(
-        nix::unistd::Pid::from_raw(filter),
-        nix::sys::signal::Signal::SIGKILL,
-    )
-    .unwrap();
+    sigkill(filter);
     std::thread::sleep(Duration::from_secs(5));
     let log = text(&stop_launch(launcher));
     assert!(log.contains("restart 1/5"), "{log}");
     let messages = read_independently(&only_recording(&out));
-    let last = |topic: &str| {
-        let found = on_topic(&messages, topic);
-        let m = found
-            .last()
-            .unwrap_or_else(|| panic!("no {topic} in the recording\n{log}"));
-        NodeStatus::decode(m.data.as_slice()).unwrap()
-    };
+    let last = |topic: &str| last_status(&messages, topic, &log);
     let launcher = last("gait/lb01/status/launcher");
     assert_eq!(
         launcher.counters.get("restarts.orientation-filter"),
@@ -188,11 +159,7 @@ fn walk_with_a_kill(
                 .unwrap()
                 .as_nanos() as u64,
         );
-        nix::sys::signal::kill(
-            nix::unistd::Pid::from_raw(pid),
-            nix::sys::signal::Signal::SIGKILL,
-        )
-        .unwrap();
+        sigkill(pid);
     }
     let output = launcher.wait_with_output().unwrap();
     assert!(output.status.success(), "{}", text(&output));
@@ -393,12 +360,6 @@ fn a_recorder_stalled_for_seconds_loses_nothing() {
 }
 
 /// `gait info --json` of a recording.
-fn info_json(path: &Path) -> serde_json::Value {
-    let info = gait(&["info", &path.to_string_lossy(), "--json"]);
-    assert!(info.status.success(), "{}", text(&info));
-    serde_json::from_slice(&info.stdout).unwrap()
-}
-
 /// A stream that lost messages before they reached the recorder (here a replayed recording with
 /// a hole in its numbering, as a link closed and reopened leaves) is a recording with a hole:
 /// the recorder says so as it happens and counts it in its status; `gait info` finds it in the file.
@@ -539,11 +500,7 @@ fn a_replay_into_nothing_is_reported() {
         1.0,
     );
     std::thread::sleep(Duration::from_secs(2));
-    nix::sys::signal::kill(
-        nix::unistd::Pid::from_raw(recorder),
-        nix::sys::signal::Signal::SIGKILL,
-    )
-    .unwrap();
+    sigkill(recorder);
     let output = launcher.wait_with_output().unwrap();
     let log = text(&output);
     assert!(!output.status.success(), "{log}");
