@@ -142,7 +142,7 @@ fn walk_with_a_kill(
         dir.path(),
         free_port(),
         &format!(
-            "  - {{ id: recorder, bin: gait-recorder, params: {{ output: '{}' }} }}\n  - {{ id: parameter-estimator, bin: gait-parameter-estimator, params: {{ leg-length: 0.95 }}, {restart} }}\n  - {{ id: event-detector, bin: gait-event-detector, {restart} }}\n  - {{ id: orientation-filter, bin: gait-orientation-filter, {restart} }}\n  - {{ id: replay, bin: gait-replay, args: ['{}'], params: {{ rate: 8 }}, on_exit: shutdown }}\n",
+            "  - {{ id: recorder, bin: gait-recorder, params: {{ output: '{}' }} }}\n  - {{ id: parameter-estimator, bin: gait-parameter-estimator, params: {{ leg-length: 0.95 }}, {restart} }}\n  - {{ id: event-detector, bin: gait-event-detector, {restart} }}\n  - {{ id: orientation-filter, bin: gait-orientation-filter, {restart} }}\n  - {{ id: replay, bin: gait-replay, args: ['{}'], params: {{ rate: 4 }}, on_exit: shutdown }}\n",
             out.display(),
             walk.display()
         ),
@@ -201,13 +201,14 @@ fn a_killed_analysis_node_costs_only_its_outage() {
         Some("event-detector"),
         Some("parameter-estimator"),
     ];
-    // The four runs at once (8× real time: ~20 s each).
+    // The four runs at once (4× real time: ~37 s each; at 8× a restart's wall time, longer on a
+    // loaded machine, cost twice the stream and its contacts).
     let runs: Vec<_> = std::thread::scope(|s| {
         let handles: Vec<_> = victims
             .iter()
             .map(|v| {
                 let walk = &walk;
-                s.spawn(move || walk_with_a_kill(walk, *v, Duration::from_secs(6)))
+                s.spawn(move || walk_with_a_kill(walk, *v, Duration::from_secs(12)))
             })
             .collect();
         handles.into_iter().map(|h| h.join().unwrap()).collect()
@@ -254,6 +255,12 @@ fn a_killed_analysis_node_costs_only_its_outage() {
                 .unwrap()
         };
         let killed = stream_at(killed_at.unwrap());
+        assert!(
+            control
+                .iter()
+                .any(|(t, _)| t.abs_diff(killed) < 2_000_000_000),
+            "{victim}: killed where the walk has no contact (the test would prove nothing)"
+        );
         let back = messages
             .iter()
             .filter(|m| m.topic == format!("gait/lb01/status/{victim}"))
