@@ -1,10 +1,13 @@
 //! Device clock → host clock. The device's sample counter is its clock (sample n was measured
 //! at n / ODR of device time); Bluetooth delivers frames late and in bursts, so a receive time
 //! is only an upper bound of the true time. The fit follows the *lower envelope* of
-//! (counter, receive time): per block of samples the least-delayed one, and a least-squares
-//! line through the recent block minima (which also learns the device's rate error, ppm).
+//! (counter, receive time): per block of samples the least-delayed one, and the line below the
+//! recent block minima that is nearest to them (which also learns the device's rate error, ppm).
 
 use std::collections::VecDeque;
+
+/// Blocks of the lower envelope per second of samples.
+pub const BLOCKS_PER_SECOND: u64 = 2;
 
 /// Sans-IO fit of host time (Unix ns) as a linear function of the unwrapped sample counter.
 #[derive(Debug, Clone)]
@@ -20,7 +23,8 @@ pub struct ClockFit {
 }
 
 impl ClockFit {
-    /// `odr_hz`: nominal sample rate; the envelope uses blocks of ~1 s and the last ~60 s.
+    /// `odr_hz`: nominal sample rate; the envelope uses blocks of ~1/2 s and the last ~60 s
+    /// (several blocks a second, so that a second read late by a busy host is outvoted).
     pub fn new(odr_hz: f64) -> ClockFit {
         let odr = if odr_hz.is_finite() && odr_hz > 0.0 {
             odr_hz
@@ -29,8 +33,8 @@ impl ClockFit {
         };
         ClockFit {
             nominal_period_ns: 1e9 / odr,
-            block_samples: odr.round().max(1.0) as u64,
-            max_blocks: 60,
+            block_samples: (odr / BLOCKS_PER_SECOND as f64).round().max(1.0) as u64,
+            max_blocks: 60 * BLOCKS_PER_SECOND as usize,
             origin: None,
             blocks: VecDeque::new(),
             current: None,
@@ -49,7 +53,7 @@ impl ClockFit {
         self.origin.is_some()
     }
 
-    /// Completed blocks (of about one second) in the envelope.
+    /// Completed blocks (of about 1 / `BLOCKS_PER_SECOND` s) in the envelope.
     pub fn blocks(&self) -> usize {
         self.blocks.len()
     }
@@ -90,18 +94,7 @@ impl ClockFit {
 
     fn refit(&mut self) {
         // Completed blocks only: the current block's minimum is not known yet.
-        let points: Vec<(f64, f64)> = self.blocks.iter().copied().collect();
-        let mut line = least_squares(&points);
-        // Blocks delayed as a whole (a Bluetooth stall) sit above the envelope: drop and refit.
-        let kept: Vec<(f64, f64)> = points
-            .iter()
-            .copied()
-            .filter(|&(x, y)| y - (line.0 + line.1 * x) < 2e6)
-            .collect();
-        if kept.len() >= 2 && kept.len() < points.len() {
-            line = least_squares(&kept);
-        }
-        self.line = line;
+        self.line = lower_envelope(self.blocks.make_contiguous());
     }
 
     /// Fitted host time of sample `n`, Unix ns.
@@ -118,17 +111,40 @@ impl ClockFit {
     }
 }
 
-fn least_squares(points: &[(f64, f64)]) -> (f64, f64) {
-    let n = points.len() as f64;
-    if points.len() < 2 {
-        return (points.first().map_or(0.0, |p| p.1), 0.0);
+/// The line below every point that is closest to them on average (the linear programme of Moon,
+/// Skelly & Towsley, "Estimation and removal of clock skew from network delay measurements",
+/// 1999): delays are only ever added (Bluetooth bursts, a stalled link, a busy host that reads
+/// late), so a block minimum above the line is a late one and must not pull it, as it would a
+/// least-squares fit. The optimum is the edge of the points' lower convex hull above their mean
+/// x. `points` are in increasing x.
+fn lower_envelope(points: &[(f64, f64)]) -> (f64, f64) {
+    match points {
+        [] => return (0.0, 0.0),
+        [p] => return (p.1, 0.0),
+        _ => {}
     }
-    let mx = points.iter().map(|p| p.0).sum::<f64>() / n;
-    let my = points.iter().map(|p| p.1).sum::<f64>() / n;
-    let sxx: f64 = points.iter().map(|p| (p.0 - mx).powi(2)).sum();
-    let sxy: f64 = points.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum();
-    let slope = if sxx > 0.0 { sxy / sxx } else { 0.0 };
-    (my - slope * mx, slope)
+    let cross = |o: (f64, f64), a: (f64, f64), b: (f64, f64)| {
+        (a.0 - o.0) * (b.1 - o.1) - (a.1 - o.1) * (b.0 - o.0)
+    };
+    let mut hull: Vec<(f64, f64)> = Vec::with_capacity(points.len());
+    for &p in points {
+        while hull.len() >= 2 && cross(hull[hull.len() - 2], hull[hull.len() - 1], p) <= 0.0 {
+            hull.pop();
+        }
+        hull.push(p);
+    }
+    let mean_x = points.iter().map(|p| p.0).sum::<f64>() / points.len() as f64;
+    let line = |e: &[(f64, f64)]| {
+        let slope = (e[1].1 - e[0].1) / (e[1].0 - e[0].0);
+        (e[0].1 - slope * e[0].0, slope)
+    };
+    // The edges that span the mean x; where a vertex is on it (few blocks) both edges are
+    // optimal, and the one nearer the nominal rate is taken (a late first block must not tilt it).
+    hull.windows(2)
+        .filter(|e| e[0].0 <= mean_x && e[1].0 >= mean_x && e[1].0 > e[0].0)
+        .map(line)
+        .min_by(|a, b| a.1.abs().total_cmp(&b.1.abs()))
+        .unwrap_or((hull[0].1, 0.0))
 }
 
 #[cfg(test)]
@@ -190,5 +206,58 @@ mod tests {
         let truth = t0 + (n as f64 * 1e9 / 238.0) as u64;
         let err = fit.time_of(n as u64).unwrap() as f64 - truth as f64;
         assert!(err.abs() < 1e6, "{err}");
+    }
+
+    /// A busy host reads late: for seconds at a time even the least-delayed sample is 0.5-3 ms
+    /// late (here two seconds in three after the first ten), which pulled a least-squares line
+    /// up by more than a millisecond (1.52 ms on this stream with the 1-s blocks of before; the
+    /// 10-minute link test beside the whole test suite: 1.39 ms). In the first seconds no fit
+    /// can tell such a spell from a rate error.
+    #[test]
+    fn a_busy_host_reading_late_does_not_lift_the_fit() {
+        let fs = 238.0 * (1.0 - 60e-6);
+        let t0 = 1_700_000_000_000_000_000u64;
+        let d = delays(238 * 120);
+        let mut fit = ClockFit::new(238.0);
+        let mut worst = 0f64;
+        let mut s = 99u64;
+        for (n, delay) in d.iter().enumerate() {
+            let second = n / 238;
+            let late = if second >= 10 && second % 3 != 1 {
+                s = s
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                500_000 + (s >> 33) % 2_500_000
+            } else {
+                0
+            };
+            let truth = t0 + (n as f64 * 1e9 / fs) as u64;
+            fit.push(n as u64, truth + delay + late);
+            if fit.blocks() >= crate::core::WARMUP_BLOCKS {
+                let err = fit.time_of(n as u64).unwrap() as f64 - truth as f64;
+                worst = worst.max(err.abs());
+            }
+        }
+        assert!(worst < 0.6e6, "error {worst} ns");
+        assert!(
+            (fit.drift_ppm() - 60.0).abs() < 5.0,
+            "drift {}",
+            fit.drift_ppm()
+        );
+    }
+
+    #[test]
+    fn a_late_first_block_does_not_tilt_the_first_fit() {
+        let t0 = 1_700_000_000_000_000_000u64;
+        let mut fit = ClockFit::new(238.0);
+        let mut n = 0;
+        while fit.blocks() < crate::core::WARMUP_BLOCKS {
+            let late = if n < 238 { 3_000_000 } else { 200_000 };
+            fit.push(n, t0 + (n as f64 * 1e9 / 238.0) as u64 + late);
+            n += 1;
+        }
+        let n = 238 * 4;
+        let err = fit.time_of(n).unwrap() as f64 - (t0 + (n as f64 * 1e9 / 238.0) as u64) as f64;
+        assert!((err - 200_000.0).abs() < 0.1e6, "error {err} ns");
     }
 }

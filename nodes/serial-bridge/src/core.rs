@@ -68,8 +68,9 @@ struct Pending {
 }
 
 /// How long samples are held after a (re)start so the first ones are stamped from a fitted
-/// clock, not from a single bursty receive time.
-pub const WARMUP_BLOCKS: usize = 2;
+/// clock, not from a single bursty receive time: ~3 s of blocks, so that a second read late by
+/// a busy host is outvoted by the others.
+pub const WARMUP_BLOCKS: usize = 3 * crate::clock::BLOCKS_PER_SECOND as usize;
 
 /// Receive times later than this after the fitted sample time mean the counter wrapped
 /// unseen (a long disconnect) — or the device restarted.

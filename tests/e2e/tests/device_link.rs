@@ -152,16 +152,21 @@ fn faulty_bluetooth_link_loses_only_what_it_must_and_counts_it() {
     let t0 = t["t0_unix_ns"].as_u64().unwrap() as f64;
     let fs = t["fs_hz"].as_f64().unwrap();
     let mut worst = 0f64;
+    let mut worst_at = 0f64;
     let mut worst_rx = 0f64;
     for m in &run.imu {
         let truth = t0 + m.device_counter_unwrapped as f64 * 1e9 / fs;
-        worst = worst.max((m.stamp_ns().unwrap() as f64 - truth).abs());
+        let error = (m.stamp_ns().unwrap() as f64 - truth).abs();
+        if error > worst {
+            worst = error;
+            worst_at = (m.device_counter_unwrapped - first) as f64 / fs;
+        }
         let rx = gait_schemas::time::ns_from_timestamp(m.host_receive_time.as_ref().unwrap())
             .unwrap() as f64;
         worst_rx = worst_rx.max(rx - truth);
     }
     eprintln!(
-        "{} intact of {} streamed; {} lost counted; worst stamp error {:.3} ms (receive times up to {:.1} ms late); drift estimate {:.1} ppm",
+        "{} intact of {} streamed; {} lost counted; worst stamp error {:.3} ms at {worst_at:.1} s (receive times up to {:.1} ms late); drift estimate {:.1} ppm",
         intact.len(),
         last - first + 1,
         expected_lost,
@@ -169,7 +174,11 @@ fn faulty_bluetooth_link_loses_only_what_it_must_and_counts_it() {
         worst_rx / 1e6,
         run.bridge_status.counters["clock_drift_ppm"]
     );
-    assert!(worst < 1e6, "worst stamp error {:.3} ms", worst / 1e6);
+    assert!(
+        worst < 1e6,
+        "worst stamp error {:.3} ms, {worst_at:.1} s into the stream",
+        worst / 1e6
+    );
     assert!(
         worst_rx > 20e6,
         "the link was bursty (else this test proves nothing)"
