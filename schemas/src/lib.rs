@@ -7,6 +7,7 @@
 
 pub mod time;
 pub mod topics;
+pub mod views;
 
 #[allow(clippy::all, missing_docs)]
 pub mod gait {

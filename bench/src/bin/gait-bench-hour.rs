@@ -132,8 +132,11 @@ fn median(mut v: Vec<f64>) -> f64 {
     v[v.len() / 2]
 }
 
-/// Median seconds of `f` over `repeat` runs.
+/// Median seconds of `f` over `repeat` runs, after one run not counted.
 fn time(repeat: usize, mut f: impl FnMut() -> anyhow::Result<()>) -> anyhow::Result<f64> {
+    // One run first, not counted (hyperfine's warm-up): the file in the page cache, as the
+    // peer's data is in memory before its runs; a first read from disk is a disk's figure.
+    f()?;
     let mut runs = Vec::new();
     for _ in 0..repeat {
         let t = Instant::now();

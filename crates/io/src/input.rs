@@ -150,8 +150,6 @@ pub fn stream_input(
         each(s);
     };
     if path.extension().is_some_and(|e| e == "mcap") {
-        use gait_schemas::Stamped;
-        use gait_schemas::v1::ImuCalibrated;
         use prost::Message;
         let recording = crate::Recording::open(path)?;
         // Messages are logged as they arrived: put them in time order through a window
@@ -197,7 +195,8 @@ pub fn stream_input(
                 emit(sample, read);
             }
         };
-        let mut message = ImuCalibrated::default();
+        // The fields a sample needs, decoded into one reused view.
+        let mut message = gait_schemas::views::ImuSampleView::default();
         let v = |v: Option<gait_schemas::foxglove::Vector3>| {
             let v = v.unwrap_or_default();
             [v.x, v.y, v.z]
@@ -226,13 +225,9 @@ pub fn stream_input(
             if unit_topic.is_none() {
                 unit_topic = Some(topic.to_owned());
             }
-            // Cleared in place: the header's strings keep their buffers (clearing the message
-            // would drop the header and allocate its strings again for every sample). A message
-            // without a header then reads as one with an empty header: no stamp, no frame.
-            let mut header = message.header.take().unwrap_or_default();
-            header.clear();
-            message.clear();
-            message.header = Some(header);
+            // Cleared in place: the frame keeps its buffer. A message without a header then
+            // reads as one with an empty header: no stamp, no frame.
+            message.reset();
             message
                 .merge(data)
                 .with_context(|| format!("{}: undecodable ImuCalibrated", path.display()))?;
@@ -262,10 +257,7 @@ pub fn stream_input(
                 });
                 return Ok(());
             }
-            let body_axes = message
-                .header
-                .as_ref()
-                .is_some_and(|h| h.frame_id == "pelvis");
+            let body_axes = message.in_body_axes();
             pending.push(Pending {
                 stamp,
                 acc,
