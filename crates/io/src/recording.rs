@@ -454,7 +454,8 @@ pub struct MessageRef<'a> {
 #[derive(Debug, Default)]
 struct Channels {
     schemas: HashMap<u16, String>,
-    channels: HashMap<u16, (String, String)>,
+    /// (topic, schema) by channel id: a lookup per message, so indexed rather than hashed.
+    channels: Vec<Option<(String, String)>>,
     /// Recovering: a message whose channel was declared in a lost chunk is counted here and
     /// passed over (else it is damage).
     lenient: bool,
@@ -471,10 +472,18 @@ impl Channels {
         };
         if let Some(summary) = summary {
             for (id, c) in summary.channels {
-                channels.channels.insert(id, (c.topic, c.schema));
+                channels.declare(id, c.topic, c.schema);
             }
         }
         channels
+    }
+
+    fn declare(&mut self, id: u16, topic: String, schema: String) {
+        let i = usize::from(id);
+        if self.channels.len() <= i {
+            self.channels.resize(i + 1, None);
+        }
+        self.channels[i] = Some((topic, schema));
     }
 
     fn visit(
@@ -494,12 +503,13 @@ impl Channels {
             } => {
                 match self.schemas.get(&schema_id) {
                     Some(schema) => {
-                        self.channels.insert(id, (topic.to_owned(), schema.clone()));
+                        let schema = schema.clone();
+                        self.declare(id, topic.to_owned(), schema);
                     }
                     // Its schema was in a lost chunk: the summary's declaration, if any, stands.
                     None if self.lenient => {}
                     None => {
-                        self.channels.insert(id, (topic.to_owned(), String::new()));
+                        self.declare(id, topic.to_owned(), String::new());
                     }
                 }
             }
@@ -510,7 +520,11 @@ impl Channels {
                 publish_time,
                 data,
             } => {
-                let Some((topic, schema)) = self.channels.get(&channel_id) else {
+                let Some((topic, schema)) = self
+                    .channels
+                    .get(usize::from(channel_id))
+                    .and_then(Option::as_ref)
+                else {
                     if self.lenient {
                         self.undeclared += 1;
                         return Ok(());

@@ -105,6 +105,8 @@ struct OpenBout {
     finals: Vec<GaitEvent>,
     steps: Vec<Step>,
     strides: Vec<Stride>,
+    /// The latest time of its contacts and finals (kept as they arrive: asked every sample).
+    last_event_s: f64,
 }
 
 pub struct ParameterEstimator {
@@ -171,10 +173,10 @@ impl ParameterEstimator {
             && self.samples.back().is_none_or(|b| s.t_s > b.t_s)
         {
             self.samples.push_back(s);
-            let idle = self.bout.as_ref().is_some_and(|b| {
-                let last = b.contacts.iter().chain(&b.finals).map(|e| e.t_s);
-                s.t_s - last.fold(f64::NEG_INFINITY, f64::max) > IDLE_CLOSE_S
-            });
+            let idle = self
+                .bout
+                .as_ref()
+                .is_some_and(|b| s.t_s - b.last_event_s > IDLE_CLOSE_S);
             if idle && let Some(b) = self.bout.take() {
                 let closed = self.close(b);
                 self.pending.extend(closed);
@@ -212,8 +214,10 @@ impl ParameterEstimator {
         }
         let bout = self.bout.get_or_insert_with(|| OpenBout {
             index: e.bout,
+            last_event_s: f64::NEG_INFINITY,
             ..Default::default()
         });
+        bout.last_event_s = bout.last_event_s.max(e.t_s);
         match e.kind {
             EventKind::FinalContact => bout.finals.push(e),
             EventKind::InitialContact => {
