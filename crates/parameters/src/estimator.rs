@@ -26,6 +26,9 @@ pub struct EstimatorParams {
     pub min_bout_steps: usize,
     /// A step longer than this (s) is not a step (a pause inside a bout).
     pub max_step_s: f64,
+    /// A step longer than this (s) counts in the cadence and the step and stride times but has
+    /// no length: over a slow step the pelvis's excursion is no longer the pendulum's.
+    pub max_length_step_s: f64,
     /// A step whose pelvis samples have a longer gap (s; lost samples) has no length: its
     /// excursion cannot be integrated.
     pub max_sample_gap_s: f64,
@@ -50,7 +53,13 @@ impl Default for EstimatorParams {
             step_length_factor: 1.09,
             step_length_exponent: 1.3,
             min_bout_steps: 4,
-            max_step_s: 1.5,
+            // A severely impaired walker's steps last 1.5–2 s (ipol's MS patient: 37.6 steps/min
+            // at EDSS 7). Leave one participant out over 1.5–2.5 s (mobgap-lab INDIP and ipol,
+            // the mean of per-trial and bout cadence errors): 2.0 in sample, 2.0 / 1.75 held out.
+            max_step_s: 2.0,
+            // The bound the step lengths were fitted within (K and p, mobgap-lab): a slower
+            // step's pendulum length read ipol's 20 m as 31 m.
+            max_length_step_s: 1.5,
             // Five samples at 50 Hz, ten at 100 Hz: under a fifth of a step.
             max_sample_gap_s: 0.1,
             // mobgap-lab's bouts: medians 1.4–20.4°; BROAD's hand-held sensor (no walking): 44–129°
@@ -255,12 +264,16 @@ impl ParameterEstimator {
         // Between the same phase of the two steps (the smoothed onsets), where the pelvis's
         // vertical velocity repeats: the impacts' own onsets lie up to 4 % of a step before
         // and 11 % after it, a different delay each step.
-        let excursion = excursion(
-            &self.samples,
-            a.boundary_s,
-            b.boundary_s,
-            p.max_sample_gap_s,
-        );
+        let excursion = (duration <= p.max_length_step_s)
+            .then(|| {
+                excursion(
+                    &self.samples,
+                    a.boundary_s,
+                    b.boundary_s,
+                    p.max_sample_gap_s,
+                )
+            })
+            .flatten();
         let heading = heading_change(&self.samples, a.t_s, b.t_s);
         // The pendulum gives the distance travelled along the path; a turning step ends nearer
         // its start: the chord of an arc turning by the heading change.

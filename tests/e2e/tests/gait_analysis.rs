@@ -311,7 +311,21 @@ fn assert_same_steps(live: &[(f64, f64)], offline: &[(f64, f64)], what: &str) {
     assert_eq!(live.len(), offline.len(), "steps {what} and offline");
     for (l, o) in live.iter().zip(offline) {
         assert!((l.0 - o.0).abs() < 1e-5, "{what} {l:?} offline {o:?}");
-        assert!((l.1 - o.1).abs() < 1e-9, "{what} {l:?} offline {o:?}");
+        // A step too slow for the pendulum has no length on both sides (NaN / JSON null).
+        let same_length = (l.1.is_nan() && o.1.is_nan()) || (l.1 - o.1).abs() < 1e-9;
+        assert!(same_length, "{what} {l:?} offline {o:?}");
+    }
+}
+
+/// A step's or stride's `length_m` from the JSON: a number, or NaN where it is null (no length:
+/// lost samples, or a step too slow for the pendulum). Anything else fails.
+fn length_of(v: &serde_json::Value) -> f64 {
+    let length = &v["length_m"];
+    if length.is_null() {
+        assert!(v.get("length_m").is_some(), "no length_m in {v}");
+        f64::NAN
+    } else {
+        length.as_f64().unwrap()
     }
 }
 
@@ -353,12 +367,7 @@ fn events_that_come_minutes_after_their_samples_give_the_offline_steps() {
         .as_array()
         .unwrap()
         .iter()
-        .map(|s| {
-            (
-                s["end_s"].as_f64().unwrap(),
-                s["length_m"].as_f64().unwrap(),
-            )
-        })
+        .map(|s| (s["end_s"].as_f64().unwrap(), length_of(s)))
         .collect();
     assert!(offline_steps.len() > 800, "{}", offline_steps.len());
     assert_same_steps(&reported_steps(&out, t0), &offline_steps, "live");
@@ -1130,8 +1139,11 @@ fn a_turned_and_tilted_sensor_in_daily_activities_gives_the_same_analysis() {
     );
     assert_eq!(la.len(), lb.len());
     for (x, y) in la.iter().zip(&lb) {
-        let (x, y) = (x.as_f64().unwrap(), y.as_f64().unwrap());
-        assert!((x - y).abs() <= 1e-6, "stride length {x} vs {y} m");
+        // A stride with a step too slow for the pendulum has no length in either analysis.
+        match (x.as_f64(), y.as_f64()) {
+            (Some(x), Some(y)) => assert!((x - y).abs() <= 1e-6, "stride length {x} vs {y} m"),
+            _ => assert!(x.is_null() && y.is_null(), "stride length {x} vs {y}"),
+        }
     }
 }
 
@@ -1456,7 +1468,8 @@ fn a_known_distance_fits_the_persons_step_length() {
     let walked = |path: &std::path::Path| -> (f64, f64) {
         let a: serde_json::Value = serde_json::from_slice(&std::fs::read(path).unwrap()).unwrap();
         let steps = a["steps"].as_array().unwrap();
-        let sum = steps.iter().map(|s| s["length_m"].as_f64().unwrap()).sum();
+        // Steps without a length add no distance (as `walked_m` counts them).
+        let sum = steps.iter().map(length_of).filter(|l| l.is_finite()).sum();
         (sum, a["parameters"]["step_length_factor"].as_f64().unwrap())
     };
     let out = gait(&[

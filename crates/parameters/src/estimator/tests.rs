@@ -219,6 +219,46 @@ fn a_step_with_lost_samples_has_no_length() {
 }
 
 #[test]
+fn a_slow_step_counts_in_the_cadence_but_has_no_length() {
+    // Steps of 1.8 s (a severely impaired walker's: 33 steps/min) are steps of the bout; the
+    // pendulum's length is not trusted past 1.5 s. Steps of 1.2 s keep their length.
+    for (period, has_length) in [(1.8, false), (1.2, true)] {
+        let mut core = ParameterEstimator::new(EstimatorParams::default());
+        for i in 0..=1200 {
+            let t = i as f64 / 100.0;
+            core.push_sample(pelvis(t, 1.0, 0.0));
+        }
+        let mut out = Vec::new();
+        for k in 0..6 {
+            let side = if k % 2 == 0 { Side::Left } else { Side::Right };
+            out.extend(core.push_event(contact(1.0 + period * k as f64, side)));
+        }
+        out.extend(core.finish());
+        let steps: Vec<&gait_model::Step> = out
+            .iter()
+            .filter_map(|o| match o {
+                Output::Step(s) => Some(s),
+                _ => None,
+            })
+            .collect();
+        assert_eq!(steps.len(), 5, "{period}");
+        assert!(steps.iter().all(|s| s.length_m.is_finite() == has_length));
+        let bouts: Vec<&Bout> = out
+            .iter()
+            .filter_map(|o| match o {
+                Output::Bout(b) => Some(b),
+                _ => None,
+            })
+            .collect();
+        let [bout] = bouts.as_slice() else {
+            panic!("{period}: {bouts:?}")
+        };
+        assert!((bout.cadence_steps_per_min - 60.0 / period).abs() < 1e-6);
+        assert_eq!(bout.step_length_m.count > 0, has_length);
+    }
+}
+
+#[test]
 fn a_bout_spans_its_steps_not_a_contact_before_a_pause() {
     let mut core = ParameterEstimator::new(EstimatorParams::default());
     for i in 0..=800 {
