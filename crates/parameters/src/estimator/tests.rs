@@ -54,6 +54,16 @@ fn bouts_of(
     (bouts, core.counters)
 }
 
+/// The bouts among an estimator's outputs.
+fn bouts_in(out: &[Output]) -> Vec<&Bout> {
+    out.iter()
+        .filter_map(|o| match o {
+            Output::Bout(b) => Some(b),
+            _ => None,
+        })
+        .collect()
+}
+
 /// A pelvis sample of the 4-cm bounce (times `scale`), the sensor's vertical tilted by
 /// `tilt_deg` about its x axis.
 fn pelvis(t: f64, scale: f64, tilt_deg: f64) -> PelvisSample {
@@ -243,13 +253,7 @@ fn a_slow_step_counts_in_the_cadence_but_has_no_length() {
             .collect();
         assert_eq!(steps.len(), 5, "{period}");
         assert!(steps.iter().all(|s| s.length_m.is_finite() == has_length));
-        let bouts: Vec<&Bout> = out
-            .iter()
-            .filter_map(|o| match o {
-                Output::Bout(b) => Some(b),
-                _ => None,
-            })
-            .collect();
+        let bouts = bouts_in(&out);
         let [bout] = bouts.as_slice() else {
             panic!("{period}: {bouts:?}")
         };
@@ -278,13 +282,7 @@ fn a_bout_spans_its_steps_not_a_contact_before_a_pause() {
         out.extend(core.push_event(contact(3.2 + 0.55 * k as f64, side)));
     }
     out.extend(core.finish());
-    let bouts: Vec<&Bout> = out
-        .iter()
-        .filter_map(|o| match o {
-            Output::Bout(b) => Some(b),
-            _ => None,
-        })
-        .collect();
+    let bouts = bouts_in(&out);
     let [bout] = bouts.as_slice() else {
         panic!("{bouts:?}")
     };
@@ -367,13 +365,7 @@ fn a_restarted_detector_s_bouts_are_new_bouts_not_late_ones() {
         }
     }
     out.extend(core.finish());
-    let bouts: Vec<&Bout> = out
-        .iter()
-        .filter_map(|o| match o {
-            Output::Bout(b) => Some(b),
-            _ => None,
-        })
-        .collect();
+    let bouts = bouts_in(&out);
     assert_eq!(bouts.len(), 2, "{:?}", core.counters);
     assert_eq!(bouts[0].n_steps, bouts[1].n_steps);
     assert!(bouts[1].index > bouts[0].index);
